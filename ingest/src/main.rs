@@ -1,0 +1,158 @@
+//! `urbanflow-ingest`: turns drone videos into the UrbanFlow dataset, and makes the
+//! synthetic drone videos (with exact ground truth) that every stage is measured on.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use urbanflow_ingest::synth::{self, Codec, Scenario, SynthConfig};
+
+#[derive(Parser)]
+#[command(name = "urbanflow-ingest", version, about = "UrbanFlow ingest worker")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a synthetic drone video of a signalized intersection with its ground truth.
+    Synth {
+        /// four_way, tee, four_way_4k or windy.
+        #[arg(long, default_value = "four_way")]
+        scenario: String,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, default_value_t = 20.0)]
+        seconds: f64,
+        #[arg(long)]
+        out: PathBuf,
+        /// mp4v (fast) or avc1 (H.264, browser-playable).
+        #[arg(long, value_enum, default_value_t = Codec::Mp4v)]
+        codec: Codec,
+        /// No brightness drift and no sensor noise.
+        #[arg(long)]
+        clean: bool,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Check that OpenCV's video I/O and the ONNX Runtime library work here.
+    Doctor,
+}
+
+fn main() -> std::process::ExitCode {
+    init_logging();
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn init_logging() {
+    let filter =
+        tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
+    let fmt = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    if std::io::stderr().is_terminal() {
+        fmt.compact().init();
+    } else {
+        fmt.json().init();
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Synth {
+            scenario,
+            seed,
+            seconds,
+            out,
+            codec,
+            clean,
+            json,
+        } => {
+            let scenario = Scenario::by_name(&scenario)?;
+            let cfg = SynthConfig {
+                scenario,
+                seed,
+                seconds,
+                out_dir: out.clone(),
+                codec,
+                clean,
+                write_video: true,
+                render: true,
+            };
+            tracing::info!(scenario = %cfg.scenario, seed, seconds, out = %out.display(), "synthesizing");
+            let bar = if std::io::stderr().is_terminal() {
+                let b = ProgressBar::new(0);
+                b.set_style(
+                    ProgressStyle::with_template(
+                        "{spinner} rendering [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}",
+                    )
+                    .unwrap(),
+                );
+                Some(b)
+            } else {
+                None
+            };
+            let report = synth::synthesize(&cfg, |done, total| {
+                if let Some(b) = &bar {
+                    b.set_length(total as u64);
+                    b.set_position(done as u64);
+                }
+            })
+            .with_context(|| format!("synthesizing into {}", out.display()))?;
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            let summary = report.truth.summary();
+            tracing::info!(
+                frames = summary.n_frames,
+                vehicles = summary.vehicles,
+                render_fps = report.render_fps,
+                "synthesized"
+            );
+            if json {
+                let v = serde_json::json!({
+                    "out": out, "video": report.video, "render_fps": report.render_fps,
+                    "elapsed_s": report.elapsed_s, "summary": summary,
+                });
+                println!("{}", serde_json::to_string_pretty(&v)?);
+            } else {
+                print!(
+                    "{}",
+                    urbanflow::truth::format_summary(&report.truth.meta, &summary)
+                );
+                println!(
+                    "rendered {} frames at {:.1} frames/s ({:.1} s in all)",
+                    summary.n_frames, report.render_fps, report.elapsed_s
+                );
+                println!(
+                    "wrote {}/{{video.mp4, reference.png, background.png, gt/}}",
+                    out.display()
+                );
+            }
+            Ok(())
+        }
+        Command::Doctor => {
+            println!("opencv: {}", opencv::core::get_version_string()?);
+            let backends = opencv::videoio::get_writer_backends()?;
+            let names: Vec<String> = backends
+                .iter()
+                .filter_map(|b| opencv::videoio::get_backend_name(b).ok())
+                .collect();
+            println!("video writer backends: {}", names.join(", "));
+            println!(
+                "onnxruntime: {}",
+                urbanflow_ingest::ort_runtime::describe()?
+            );
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,118 @@
+//! `urbanflow`: offline dataset tools (database maintenance, ground-truth inspection;
+//! export, import, train and evaluate arrive with their stages).
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use urbanflow::store::{Store, schema_version_known};
+use urbanflow::truth::Truth;
+
+#[derive(Parser)]
+#[command(name = "urbanflow", version, about = "UrbanFlow offline dataset tools")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Database maintenance.
+    Db {
+        #[command(subcommand)]
+        command: DbCommand,
+    },
+    /// Ground-truth folders of synthetic recordings.
+    Truth {
+        #[command(subcommand)]
+        command: TruthCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum DbCommand {
+    /// Create the database if needed and apply pending migrations.
+    Migrate {
+        #[arg(long, default_value = "data/urbanflow.db")]
+        db: PathBuf,
+    },
+    /// Schema version and the recordings in the database.
+    Info {
+        #[arg(long, default_value = "data/urbanflow.db")]
+        db: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum TruthCommand {
+    /// Check a ground-truth folder and print its counts.
+    Summary {
+        dir: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Db { command } => {
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()?;
+            rt.block_on(async {
+                match command {
+                    DbCommand::Migrate { db } => {
+                        let store = Store::open(&db).await?;
+                        println!("{}: schema version {}", db.display(), store.schema_version().await?);
+                        store.close().await;
+                    }
+                    DbCommand::Info { db, json } => {
+                        let store = Store::open_read_only(&db).await?;
+                        let recordings = store.list_recordings().await?;
+                        if json {
+                            let v = serde_json::json!({
+                                "schema_version": store.schema_version().await?,
+                                "recordings": recordings,
+                            });
+                            println!("{}", serde_json::to_string_pretty(&v)?);
+                        } else {
+                            println!("{}: schema version {} (this build: {})", db.display(), store.schema_version().await?, schema_version_known());
+                            for r in recordings {
+                                println!(
+                                    "  #{:<4} {:<24} site {:<16} {:>7.1} s  {:>5} tracks  {:>4} pairs",
+                                    r.id, r.name, r.site, r.duration_s, r.n_tracks, r.n_pairs
+                                );
+                            }
+                        }
+                    }
+                }
+                anyhow::Ok(())
+            })
+        }
+        Command::Truth {
+            command: TruthCommand::Summary { dir, json },
+        } => {
+            let truth = Truth::read(&dir)
+                .with_context(|| format!("reading ground truth in {}", dir.display()))?;
+            let s = truth.summary();
+            if json {
+                println!("{}", serde_json::to_string_pretty(&s)?);
+            } else {
+                print!("{}", urbanflow::truth::format_summary(&truth.meta, &s));
+            }
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,210 @@
+//! Geometry and coordinate frames: points, angles, homographies between pixel frames and
+//! the similarity that maps reference-frame pixels to world metres.
+//!
+//! Transforms are named `<to>_from_<from>` so that a product reads right to left:
+//! `frame_from_ref * ref_from_world` maps world points into a video frame.
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+
+/// A 2-D point or vector (pixels or metres, as the name of the binding says).
+pub type Vec2 = Vector2<f64>;
+
+/// A plane projective transform, applied to column vectors `(x, y, 1)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Homography(pub Matrix3<f64>);
+
+impl Homography {
+    pub fn identity() -> Self {
+        Homography(Matrix3::identity())
+    }
+
+    /// From the nine entries in row-major order (h11, h12, …, h33).
+    pub fn from_row_major(h: [f64; 9]) -> Self {
+        Homography(Matrix3::from_row_slice(&h))
+    }
+
+    /// The nine entries in row-major order, normalised so that h33 = 1 where possible.
+    pub fn to_row_major(&self) -> [f64; 9] {
+        let m = self.normalized().0;
+        [
+            m[(0, 0)],
+            m[(0, 1)],
+            m[(0, 2)],
+            m[(1, 0)],
+            m[(1, 1)],
+            m[(1, 2)],
+            m[(2, 0)],
+            m[(2, 1)],
+            m[(2, 2)],
+        ]
+    }
+
+    /// The same transform scaled so that h33 = 1 (left alone when h33 is ~0).
+    pub fn normalized(&self) -> Self {
+        let s = self.0[(2, 2)];
+        if s.abs() > 1e-12 {
+            Homography(self.0 / s)
+        } else {
+            *self
+        }
+    }
+
+    /// Maps a point; `None` when it lands on the line at infinity.
+    pub fn apply(&self, p: Vec2) -> Option<Vec2> {
+        let v = self.0 * Vector3::new(p.x, p.y, 1.0);
+        (v.z.abs() > 1e-12).then(|| Vec2::new(v.x / v.z, v.y / v.z))
+    }
+
+    pub fn inverse(&self) -> Option<Self> {
+        self.0.try_inverse().map(Homography)
+    }
+
+    /// `self * other`: first `other`, then `self`.
+    pub fn compose(&self, other: &Homography) -> Self {
+        Homography(self.0 * other.0)
+    }
+
+    /// A translation by `(tx, ty)`.
+    pub fn translation(tx: f64, ty: f64) -> Self {
+        Homography(Matrix3::new(1.0, 0.0, tx, 0.0, 1.0, ty, 0.0, 0.0, 1.0))
+    }
+}
+
+/// Maps reference-frame pixels (y down) to world metres (origin at the intersection
+/// centre, x right, y up in the reference image) and back: a pure scale and flip.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldFromRef {
+    /// Metres per reference-frame pixel.
+    pub m_per_px: f64,
+    /// The intersection centre in reference-frame pixels.
+    pub center_ref_px: Vec2,
+}
+
+impl WorldFromRef {
+    pub fn world_from_ref(&self, p_ref: Vec2) -> Vec2 {
+        Vec2::new(
+            (p_ref.x - self.center_ref_px.x) * self.m_per_px,
+            (self.center_ref_px.y - p_ref.y) * self.m_per_px,
+        )
+    }
+
+    pub fn ref_from_world(&self, p_world: Vec2) -> Vec2 {
+        Vec2::new(
+            self.center_ref_px.x + p_world.x / self.m_per_px,
+            self.center_ref_px.y - p_world.y / self.m_per_px,
+        )
+    }
+
+    /// The homography ref_from_world.
+    pub fn ref_from_world_h(&self) -> Homography {
+        let k = 1.0 / self.m_per_px;
+        Homography(Matrix3::new(
+            k,
+            0.0,
+            self.center_ref_px.x,
+            0.0,
+            -k,
+            self.center_ref_px.y,
+            0.0,
+            0.0,
+            1.0,
+        ))
+    }
+}
+
+/// Wraps an angle to (-π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    let mut x = a % t;
+    if x <= -std::f64::consts::PI {
+        x += t;
+    } else if x > std::f64::consts::PI {
+        x -= t;
+    }
+    x
+}
+
+/// Unit vector at `angle_rad` counter-clockwise from +x.
+pub fn unit(angle_rad: f64) -> Vec2 {
+    Vec2::new(angle_rad.cos(), angle_rad.sin())
+}
+
+/// The left-hand normal (rotated +90°, counter-clockwise in a y-up frame).
+pub fn left_normal(v: Vec2) -> Vec2 {
+    Vec2::new(-v.y, v.x)
+}
+
+/// The four corners of an oriented rectangle (front-left, front-right, rear-right,
+/// rear-left) in the frame of `center`, with `heading_rad` measured in that frame.
+pub fn box_corners(center: Vec2, heading_rad: f64, length: f64, width: f64) -> [Vec2; 4] {
+    let f = unit(heading_rad) * (length / 2.0);
+    let l = left_normal(unit(heading_rad)) * (width / 2.0);
+    [
+        center + f + l,
+        center + f - l,
+        center - f - l,
+        center - f + l,
+    ]
+}
+
+/// Whether `p` lies inside the convex polygon `poly` (either winding).
+pub fn point_in_convex(poly: &[Vec2], p: Vec2) -> bool {
+    let mut sign = 0.0f64;
+    for i in 0..poly.len() {
+        let a = poly[i];
+        let b = poly[(i + 1) % poly.len()];
+        let cross = (b - a).perp(&(p - a));
+        if cross.abs() < 1e-12 {
+            continue;
+        }
+        if sign == 0.0 {
+            sign = cross.signum();
+        } else if cross.signum() != sign {
+            return false;
+        }
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn homography_inverse_round_trips() {
+        let h = Homography::from_row_major([1.01, 0.02, 5.0, -0.01, 0.99, -3.0, 1e-6, -2e-6, 1.0]);
+        let inv = h.inverse().unwrap();
+        let p = Vec2::new(400.0, 300.0);
+        let q = inv.apply(h.apply(p).unwrap()).unwrap();
+        assert!((p - q).norm() < 1e-9);
+        assert_eq!(h.to_row_major()[8], 1.0);
+    }
+
+    #[test]
+    fn world_frame_is_y_up() {
+        let w = WorldFromRef {
+            m_per_px: 0.1,
+            center_ref_px: Vec2::new(960.0, 540.0),
+        };
+        let up = w.world_from_ref(Vec2::new(960.0, 440.0));
+        assert!((up - Vec2::new(0.0, 10.0)).norm() < 1e-12);
+        let back = w.ref_from_world(up);
+        assert!((back - Vec2::new(960.0, 440.0)).norm() < 1e-12);
+        let viah = w.ref_from_world_h().apply(up).unwrap();
+        assert!((viah - back).norm() < 1e-9);
+    }
+
+    #[test]
+    fn angles_wrap() {
+        assert!((wrap_angle(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
+        assert!((wrap_angle(-0.5) + 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn box_contains_its_centre() {
+        let c = box_corners(Vec2::new(1.0, 2.0), 0.7, 4.5, 1.8);
+        assert!(point_in_convex(&c, Vec2::new(1.0, 2.0)));
+        assert!(!point_in_convex(&c, Vec2::new(5.0, 2.0)));
+        assert!(((c[0] - c[3]).norm() - 4.5).abs() < 1e-12);
+    }
+}

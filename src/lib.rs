@@ -1,0 +1,19 @@
+//! UrbanFlow core: the domain of a drone-video trajectory dataset, free of video, model
+//! runtime and HTTP concerns.
+//!
+//! - [`types`]: identifiers, maneuvers, pair kinds, vehicle classes.
+//! - [`geometry`]: points, angles, homographies and the world frame.
+//! - [`rng`]: the deterministic generator behind every synthetic world.
+//! - [`truth`]: the ground-truth folder format that synthetic recordings carry.
+//! - [`dataset`]: recordings, tracks, points and pairs as plain data.
+//! - [`store`]: the SQLite database (sqlx, migrations in `migrations/`).
+
+pub mod dataset;
+pub mod geometry;
+pub mod rng;
+pub mod store;
+pub mod truth;
+pub mod types;
+
+/// The version of this build, recorded with every recording and job.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
