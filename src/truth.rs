@@ -505,6 +505,22 @@ mod tests {
         assert_eq!(s.pairs["GS-TL"].first_is_b, 1);
     }
 
+    fn serde_header<T: Serialize>(row: &T) -> String {
+        let mut w = csv::Writer::from_writer(vec![]);
+        w.serialize(row).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        text.lines().next().unwrap().to_string()
+    }
+
+    #[test]
+    fn headers_match_the_fields_and_the_format_document() {
+        let t = small_truth();
+        assert_eq!(serde_header(&t.homographies[0]), HomographyRow::HEADER);
+        assert_eq!(serde_header(&t.tracks[0]), TrackRow::HEADER);
+        assert_eq!(serde_header(&t.tracks_meta[0]), TrackMetaRow::HEADER);
+        assert_eq!(serde_header(&t.pairs[0]), PairRow::HEADER);
+    }
+
     #[test]
     fn empty_tables_keep_their_header() {
         let dir = tempfile::tempdir().unwrap();

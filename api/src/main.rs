@@ -1,1 +1,44 @@
-fn main() {}
+//! `urbanflow-api`: serves an UrbanFlow database over HTTP.
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use urbanflow::store::Store;
+use urbanflow_api::{AppState, app};
+
+#[derive(Parser)]
+#[command(name = "urbanflow-api", version, about = "UrbanFlow HTTP API")]
+struct Cli {
+    #[arg(long, default_value = "data/urbanflow.db")]
+    db: PathBuf,
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    listen: SocketAddr,
+}
+
+#[tokio::main]
+async fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .init();
+    match run(Cli::parse()).await {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+async fn run(cli: Cli) -> Result<()> {
+    let store = Store::open_read_only(&cli.db).await?;
+    let listener = tokio::net::TcpListener::bind(cli.listen).await.with_context(|| format!("binding {}", cli.listen))?;
+    tracing::info!(addr = %listener.local_addr()?, db = %cli.db.display(), "serving");
+    axum::serve(listener, app(AppState { store: Arc::new(store) }))
+        .with_graceful_shutdown(async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
+        .await?;
+    Ok(())
+}

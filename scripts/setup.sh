@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# Installs what UrbanFlow needs on a fresh Debian 12 machine, idempotently, from the
+# package registries only: Debian's OpenCV, clang and FFmpeg libraries; the ONNX Runtime
+# shared library out of the PyPI wheel into .cache/onnxruntime/; then builds the
+# workspace. Safe to run again: each step is skipped when already done.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+ORT_VERSION=1.31.1
+ORT_DIR=.cache/onnxruntime
+APT_PACKAGES=(libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config python3-pip unzip)
+
+log() { printf '[setup] %s\n' "$*" >&2; }
+
+missing=()
+for p in "${APT_PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  log "installing Debian packages: ${missing[*]}"
+  SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO=sudo
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+else
+  log "Debian packages present"
+fi
+
+if [ ! -f "$ORT_DIR/libonnxruntime.so.$ORT_VERSION" ]; then
+  log "fetching ONNX Runtime $ORT_VERSION from the PyPI wheel"
+  tmp=$(mktemp -d)
+  trap 'rm -rf "$tmp"' EXIT
+  python3 -m pip download --quiet --no-deps --only-binary=:all: --dest "$tmp" "onnxruntime==$ORT_VERSION"
+  wheel=$(ls "$tmp"/onnxruntime-*.whl)
+  mkdir -p "$ORT_DIR"
+  unzip -q -o -j "$wheel" "onnxruntime/capi/libonnxruntime.so*" -d "$ORT_DIR"
+  [ -f "$ORT_DIR/libonnxruntime.so.$ORT_VERSION" ] || { log "the wheel had no libonnxruntime.so.$ORT_VERSION"; exit 1; }
+  ln -sf "libonnxruntime.so.$ORT_VERSION" "$ORT_DIR/libonnxruntime.so"
+else
+  log "ONNX Runtime $ORT_VERSION present in $ORT_DIR"
+fi
+
+log "building the workspace (dev profile, dependencies optimised)"
+cargo build --workspace --all-targets --quiet
+log "done"

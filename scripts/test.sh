@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# Runs every test of UrbanFlow after the set-up (idempotent). This is the README's test
+# command, and what CI runs.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+exec cargo test --workspace --all-targets --quiet "$@"
