@@ -8,11 +8,26 @@ use std::process::Command;
 fn normal_deps(pkg: &str) -> BTreeSet<String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = Command::new(cargo)
-        .args(["tree", "--offline", "-p", pkg, "-e", "normal", "--prefix", "none", "--format", "{p}"])
+        .args([
+            "tree",
+            "--offline",
+            "-p",
+            pkg,
+            "-e",
+            "normal",
+            "--prefix",
+            "none",
+            "--format",
+            "{p}",
+        ])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .expect("running cargo tree");
-    assert!(out.status.success(), "cargo tree failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "cargo tree failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     String::from_utf8(out.stdout)
         .unwrap()
         .lines()
@@ -22,14 +37,31 @@ fn normal_deps(pkg: &str) -> BTreeSet<String> {
 
 fn assert_free_of(pkg: &str, forbidden: &[&str]) {
     let deps = normal_deps(pkg);
-    assert!(deps.contains(pkg), "cargo tree of {pkg} did not list {pkg} itself: {deps:?}");
+    assert!(
+        deps.contains(pkg),
+        "cargo tree of {pkg} did not list {pkg} itself: {deps:?}"
+    );
     let found: Vec<&&str> = forbidden.iter().filter(|f| deps.contains(**f)).collect();
-    assert!(found.is_empty(), "{pkg} must not depend on {found:?} (see ARCHITECTURE.md)");
+    assert!(
+        found.is_empty(),
+        "{pkg} must not depend on {found:?} (see ARCHITECTURE.md)"
+    );
 }
 
 #[test]
 fn core_knows_nothing_of_video_models_or_http() {
-    assert_free_of("urbanflow", &["opencv", "opencv-sys", "ort", "ort-sys", "axum", "hyper", "tower-http"]);
+    assert_free_of(
+        "urbanflow",
+        &[
+            "opencv",
+            "opencv-sys",
+            "ort",
+            "ort-sys",
+            "axum",
+            "hyper",
+            "tower-http",
+        ],
+    );
 }
 
 #[test]
@@ -57,7 +89,10 @@ fn every_module_says_what_it_is_for() {
             }
         });
     }
-    assert!(missing.is_empty(), "modules without a //! line: {missing:?}");
+    assert!(
+        missing.is_empty(),
+        "modules without a //! line: {missing:?}"
+    );
 }
 
 fn visit(dir: &std::path::Path, f: &mut dyn FnMut(&std::path::Path)) {

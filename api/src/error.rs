@@ -19,7 +19,9 @@ pub enum ApiError {
 impl From<StoreError> for ApiError {
     fn from(e: StoreError) -> Self {
         match e {
-            StoreError::RecordingNotFound(id) => ApiError::NotFound(format!("recording {id} not found")),
+            StoreError::RecordingNotFound(id) => {
+                ApiError::NotFound(format!("recording {id} not found"))
+            }
             other => ApiError::Internal(other.into()),
         }
     }

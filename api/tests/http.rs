@@ -53,7 +53,11 @@ fn recording() -> Recording {
     };
     Recording {
         meta,
-        tracks: vec![track(1, Some(Maneuver::GoingStraight)), track(2, Some(Maneuver::TurningLeft)), track(3, None)],
+        tracks: vec![
+            track(1, Some(Maneuver::GoingStraight)),
+            track(2, Some(Maneuver::TurningLeft)),
+            track(3, None),
+        ],
         points: vec![point(1), point(2), point(3)],
         pairs: vec![InteractionPair {
             kind: PairKind::GsTl,
@@ -74,11 +78,20 @@ async fn state() -> (tempfile::TempDir, AppState, i64) {
     let id = writer.write_recording(&recording()).await.unwrap();
     writer.close().await;
     let store = Store::open_read_only(&path).await.unwrap();
-    (dir, AppState { store: Arc::new(store) }, id.0)
+    (
+        dir,
+        AppState {
+            store: Arc::new(store),
+        },
+        id.0,
+    )
 }
 
 async fn get(state: &AppState, uri: &str) -> (StatusCode, serde_json::Value) {
-    let resp = app(state.clone()).oneshot(Request::get(uri).body(Body::empty()).unwrap()).await.unwrap();
+    let resp = app(state.clone())
+        .oneshot(Request::get(uri).body(Body::empty()).unwrap())
+        .await
+        .unwrap();
     let status = resp.status();
     let bytes = resp.into_body().collect().await.unwrap().to_bytes();
     (status, serde_json::from_slice(&bytes).unwrap())
@@ -90,7 +103,10 @@ async fn health_reports_the_schema() {
     let (status, body) = get(&state, "/api/v1/health").await;
     assert_eq!(status, StatusCode::OK);
     assert_eq!(body["status"], "ok");
-    assert_eq!(body["schema_version"], urbanflow::store::schema_version_known());
+    assert_eq!(
+        body["schema_version"],
+        urbanflow::store::schema_version_known()
+    );
 }
 
 #[tokio::test]
@@ -116,7 +132,12 @@ async fn errors_are_json_with_codes() {
     assert_eq!(body["error"]["code"], "not_found");
     let (status, body) = get(&state, "/api/v1/recordings/abc").await;
     assert_eq!(status, StatusCode::BAD_REQUEST);
-    assert!(body["error"]["message"].as_str().unwrap().contains("integer"));
+    assert!(
+        body["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("integer")
+    );
     let (status, _) = get(&state, "/api/v1/nothing-here").await;
     assert_eq!(status, StatusCode::NOT_FOUND);
 }
@@ -130,7 +151,11 @@ async fn serves_over_a_real_socket() {
     let body = tokio::task::spawn_blocking(move || {
         use std::io::{Read, Write};
         let mut s = std::net::TcpStream::connect(addr).unwrap();
-        write!(s, "GET /api/v1/health HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").unwrap();
+        write!(
+            s,
+            "GET /api/v1/health HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"
+        )
+        .unwrap();
         let mut out = String::new();
         s.read_to_string(&mut out).unwrap();
         out

@@ -5,11 +5,23 @@ use std::process::Command;
 
 #[test]
 fn doctor_finds_ffmpeg_and_onnxruntime() {
-    let out = Command::new(env!("CARGO_BIN_EXE_urbanflow-ingest")).arg("doctor").env_remove("ORT_DYLIB_PATH").output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_urbanflow-ingest"))
+        .arg("doctor")
+        .env_remove("ORT_DYLIB_PATH")
+        .output()
+        .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "doctor failed (run scripts/setup.sh?): {}{}", stdout, String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "doctor failed (run scripts/setup.sh?): {}{}",
+        stdout,
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(stdout.contains("FFMPEG"), "{stdout}");
-    assert!(stdout.contains("onnxruntime: ") && stdout.contains("1.31"), "{stdout}");
+    assert!(
+        stdout.contains("onnxruntime: ") && stdout.contains("1.31"),
+        "{stdout}"
+    );
 }
 
 #[test]

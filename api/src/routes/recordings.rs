@@ -19,12 +19,20 @@ async fn list(State(state): State<AppState>) -> Result<Json<serde_json::Value>, 
     Ok(Json(serde_json::json!({ "recordings": recordings })))
 }
 
-async fn one(State(state): State<AppState>, Path(id): Path<String>) -> Result<Json<serde_json::Value>, ApiError> {
-    let id: i64 = id.parse().map_err(|_| ApiError::BadRequest(format!("recording id must be an integer, got {id:?}")))?;
+async fn one(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<serde_json::Value>, ApiError> {
+    let id: i64 = id.parse().map_err(|_| {
+        ApiError::BadRequest(format!("recording id must be an integer, got {id:?}"))
+    })?;
     let rec = state.store.read_recording(RecordingId(id)).await?;
     let mut maneuvers: BTreeMap<String, usize> = BTreeMap::new();
     for t in &rec.tracks {
-        let key = t.maneuver.map(|m| m.as_str().to_string()).unwrap_or_else(|| "unknown".into());
+        let key = t
+            .maneuver
+            .map(|m| m.as_str().to_string())
+            .unwrap_or_else(|| "unknown".into());
         *maneuvers.entry(key).or_default() += 1;
     }
     let mut pairs: BTreeMap<&str, usize> = BTreeMap::new();

@@ -116,9 +116,9 @@ impl Scenario {
             fps: 30.0,
             m_per_px: 0.10,
             arms: vec![
-                arm(rot, 2, true, 0, 950.0, 13.9),
+                arm(rot, 2, true, 0, 720.0, 13.9),
                 arm(rot + 93.0, 1, false, 1, 330.0, 11.1),
-                arm(rot + 180.0, 2, true, 0, 950.0, 13.9),
+                arm(rot + 180.0, 2, true, 0, 720.0, 13.9),
                 arm(rot + 272.0, 1, false, 1, 330.0, 11.1),
             ],
             phases: vec![
@@ -133,11 +133,11 @@ impl Scenario {
                     all_red_s: 2.0,
                 },
             ],
-            // Frame 0 is 12 s into the main road's green: its queue has mostly gone, left
-            // turns look for gaps, the yellow lets waiting left-turners clear, and the
-            // side road, red since before frame 0, gets green near the end of 20 s.
-            cycle_time_at_start_s: 44.0,
-            turn_shares: [0.64, 0.2, 0.16],
+            // Frame 0 is 10 s into the main road's green: its queue has mostly gone, left
+            // turns look for gaps, the yellow (16-19.5 s) lets waiting left-turners
+            // clear, and the side road waits at red through the first 20 s.
+            cycle_time_at_start_s: 10.0,
+            turn_shares: [0.62, 0.24, 0.14],
             drone: DroneSpec {
                 drift_px: 28.0,
                 rotation_deg: 1.2,

@@ -17,6 +17,8 @@ const IDM_DELTA: i32 = 4;
 const STOP_LINE_GAP_M: f64 = 1.0;
 /// The acceleration a left-turner assumes opposing vehicles may use, m/s².
 const ASSUMED_ACC_MPS2: f64 = 1.0;
+/// How long a left-turner expects a standing opposing driver to take to start, s.
+const STARTUP_REACTION_S: f64 = 1.5;
 /// Comfortable deceleration used to decide whether to stop at yellow, m/s².
 const YELLOW_DECEL_MPS2: f64 = 3.0;
 
@@ -182,7 +184,7 @@ fn draw_driver(rng: &mut SimRng, class: VehicleClass) -> Driver {
         },
         comfort_dec_mps2: rng.uniform(1.8, 2.6),
         min_gap_m: rng.uniform(1.8, 2.8),
-        critical_gap_s: rng.uniform(3.0, 4.8),
+        critical_gap_s: rng.uniform(2.8, 4.5),
         lane_bias_m: rng.gauss(0.0, 0.12).clamp(-0.35, 0.35),
         weave_m: rng.uniform(0.0, 0.12),
         weave_period_s: rng.uniform(6.0, 14.0),
@@ -356,6 +358,11 @@ impl<'a> Simulation<'a> {
     /// Whether a left-turner may go now: no opposing vehicle in the conflict area, and
     /// every approaching one further away than the driver's critical gap.
     fn gap_acceptable(&self, me: &Vehicle) -> bool {
+        self.gap_blocker(me).is_none()
+    }
+
+    /// The opposing vehicle that makes the gap too short for `me`, if any.
+    fn gap_blocker(&self, me: &Vehicle) -> Option<&Vehicle> {
         for other in &self.vehicles {
             if !self.yields.is_permissive(me.route, other.route) {
                 continue;
@@ -379,18 +386,28 @@ impl<'a> Simulation<'a> {
                 continue; // stuck behind a standing vehicle (often a left-turner)
             }
             if front >= s_o - 1.0 {
-                return false; // in the conflict area now
+                return Some(other); // in the conflict area now
             }
-            // How soon it could be there if it sped up as drivers expect others to.
+            // How soon it could be there if it sped up to its road's speed as drivers
+            // expect others to; a standing driver also needs a moment to start.
             let d = s_o - 1.0 - front;
-            let time_to_conflict = (-other.v
-                + (other.v * other.v + 2.0 * ASSUMED_ACC_MPS2 * d).sqrt())
-                / ASSUMED_ACC_MPS2;
+            let v_max = o_route.v_road_at(other.s).max(other.v);
+            let t_acc = (v_max - other.v) / ASSUMED_ACC_MPS2;
+            let d_acc = other.v * t_acc + 0.5 * ASSUMED_ACC_MPS2 * t_acc * t_acc;
+            let mut time_to_conflict = if d <= d_acc {
+                (-other.v + (other.v * other.v + 2.0 * ASSUMED_ACC_MPS2 * d).sqrt())
+                    / ASSUMED_ACC_MPS2
+            } else {
+                t_acc + (d - d_acc) / v_max.max(0.1)
+            };
+            if other.v < 0.5 {
+                time_to_conflict += STARTUP_REACTION_S;
+            }
             if time_to_conflict < me.driver.critical_gap_s {
-                return false;
+                return Some(other);
             }
         }
-        true
+        None
     }
 
     /// Whether `me` must let `other` through the point where their routes meet. In order:
@@ -663,7 +680,7 @@ mod tests {
         let sc = Scenario::four_way();
         let mut done: std::collections::BTreeMap<(usize, Maneuver), usize> = Default::default();
         let mut alive: std::collections::BTreeMap<i64, usize> = Default::default();
-        run(&sc, 11, 120.0, |sim| {
+        run(&sc, 11, 300.0, |sim| {
             let now: std::collections::BTreeMap<i64, usize> =
                 sim.vehicles.iter().map(|v| (v.id, v.route)).collect();
             for (id, route) in &alive {
@@ -674,7 +691,7 @@ mod tests {
             }
             alive = now;
         });
-        // Over two cycles every approach discharges through, left and right.
+        // Over seven cycles every approach discharges through, left and right.
         for arm in 0..4 {
             for m in [
                 Maneuver::GoingStraight,
@@ -687,12 +704,14 @@ mod tests {
                 );
             }
         }
-        // Gridlock would let a few dozen through; a working junction passes about 0.8 of
-        // the demand that had time to arrive.
+        // Gridlock would let a few dozen through; a working junction passes most of the
+        // demand that had time to arrive (the first ~30 s fill the empty roads).
         let total: usize = done.values().sum();
+        let demand_vph: f64 = sc.arms.iter().map(|a| a.flow_vph).sum();
+        let expected = demand_vph * (WARMUP_FOR_TESTS_S + 300.0 - 30.0) / 3600.0;
         assert!(
-            total > 90,
-            "only {total} vehicles got through in 210 s: {done:?}"
+            total as f64 > 0.8 * expected,
+            "only {total} of about {expected:.0} vehicles got through: {done:?}"
         );
     }
 
