@@ -166,6 +166,57 @@ pub fn point_in_convex(poly: &[Vec2], p: Vec2) -> bool {
     true
 }
 
+/// The convex hull of `pts`, counter-clockwise in a y-up frame (Andrew's monotone chain).
+pub fn convex_hull(pts: &[Vec2]) -> Vec<Vec2> {
+    let mut p: Vec<Vec2> = pts.to_vec();
+    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let mut hull: Vec<Vec2> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let seq: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for q in seq {
+            while hull.len() >= start + 2 {
+                let (a, b) = (hull[hull.len() - 2], hull[hull.len() - 1]);
+                if (b - a).perp(&(q - a)) > 0.0 {
+                    break;
+                }
+                hull.pop();
+            }
+            hull.push(*q);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// Whether two convex polygons overlap (separating-axis test; touching counts).
+pub fn convex_overlap(p: &[Vec2], q: &[Vec2]) -> bool {
+    let project = |poly: &[Vec2], n: Vec2| {
+        poly.iter()
+            .map(|x| n.dot(x))
+            .fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)))
+    };
+    for poly in [p, q] {
+        for i in 0..poly.len() {
+            let e = poly[(i + 1) % poly.len()] - poly[i];
+            let n = Vec2::new(-e.y, e.x);
+            let ((pa, pb), (qa, qb)) = (project(p, n), project(q, n));
+            if pb < qa || qb < pa {
+                return false;
+            }
+        }
+    }
+    true
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -198,6 +249,38 @@ mod tests {
     fn angles_wrap() {
         assert!((wrap_angle(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
         assert!((wrap_angle(-0.5) + 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn hull_keeps_the_outside_points() {
+        let pts = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(2.0, 0.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(2.0, 2.0),
+            Vec2::new(0.0, 2.0),
+            Vec2::new(0.0, 0.0),
+        ];
+        let h = convex_hull(&pts);
+        assert_eq!(h.len(), 4);
+        assert!(!h.contains(&Vec2::new(1.0, 1.0)));
+        let area: f64 = (0..h.len())
+            .map(|i| h[i].perp(&h[(i + 1) % h.len()]))
+            .sum::<f64>()
+            / 2.0;
+        assert!(
+            (area - 4.0).abs() < 1e-12,
+            "counter-clockwise, area 4: {area}"
+        );
+    }
+
+    #[test]
+    fn boxes_overlap_only_when_they_do() {
+        let a = box_corners(Vec2::new(0.0, 0.0), 0.3, 4.0, 2.0);
+        let b = box_corners(Vec2::new(3.0, 0.5), -0.4, 4.0, 2.0);
+        let c = box_corners(Vec2::new(9.0, 0.0), 0.0, 4.0, 2.0);
+        assert!(convex_overlap(&a, &b));
+        assert!(!convex_overlap(&a, &c));
     }
 
     #[test]

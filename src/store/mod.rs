@@ -118,17 +118,7 @@ impl Store {
                 source,
             })?;
         }
-        let opts = base_options(path).create_if_missing(true);
-        let pool = SqlitePoolOptions::new()
-            .max_connections(1)
-            .connect_with(opts)
-            .await
-            .map_err(|e| open_error(path, e))?;
-        let store = Store {
-            pool,
-            path: path.to_path_buf(),
-        };
-        store.check_readable().await?;
+        let store = Store::connect(path, base_options(path).create_if_missing(true), 1).await?;
         let found = store.schema_version().await?;
         if found > schema_version_known() {
             return Err(StoreError::TooNew {
@@ -160,16 +150,7 @@ impl Store {
             .read_only(true)
             .foreign_keys(true)
             .busy_timeout(BUSY_TIMEOUT);
-        let pool = SqlitePoolOptions::new()
-            .max_connections(4)
-            .connect_with(opts)
-            .await
-            .map_err(|e| open_error(path, e))?;
-        let store = Store {
-            pool,
-            path: path.to_path_buf(),
-        };
-        store.check_readable().await?;
+        let store = Store::connect(path, opts, 4).await?;
         let (found, known) = (store.schema_version().await?, schema_version_known());
         if found > known {
             return Err(StoreError::TooNew {
@@ -185,6 +166,25 @@ impl Store {
                 known,
             });
         }
+        Ok(store)
+    }
+
+    /// A pool on `path`, checked to be a readable SQLite file.
+    async fn connect(
+        path: &Path,
+        opts: SqliteConnectOptions,
+        max_connections: u32,
+    ) -> Result<Store, StoreError> {
+        let pool = SqlitePoolOptions::new()
+            .max_connections(max_connections)
+            .connect_with(opts)
+            .await
+            .map_err(|e| open_error(path, e))?;
+        let store = Store {
+            pool,
+            path: path.to_path_buf(),
+        };
+        store.check_readable().await?;
         Ok(store)
     }
 

@@ -7,7 +7,7 @@ use super::traffic::Body;
 use opencv::core::{self, Mat, Rect, Scalar, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
-use urbanflow::geometry::{Homography, Vec2, left_normal, unit};
+use urbanflow::geometry::{Homography, Vec2, convex_hull, left_normal, unit};
 use urbanflow::rng::SimRng;
 use urbanflow::types::VehicleClass;
 
@@ -94,7 +94,7 @@ impl VehiclePainter {
             let outline = part(s.pos, h, -len / 2.0, len / 2.0, hw, 0.35);
             let mut shadow: Vec<Vec2> = outline.iter().map(|p| p + shadow_off).collect();
             shadow.extend(outline.iter().copied());
-            let shadow = hull(&shadow);
+            let shadow = convex_hull(&shadow);
             if let Some(r) = darken(&mut self.work, frame, &shadow, 0.5)? {
                 self.dirty.push(r);
             }
@@ -240,30 +240,6 @@ impl VehiclePainter {
         }
         Ok(())
     }
-}
-
-fn hull(pts: &[Vec2]) -> Vec<Vec2> {
-    let mut p: Vec<Vec2> = pts.to_vec();
-    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    let mut h: Vec<Vec2> = Vec::new();
-    for pass in 0..2 {
-        let start = h.len();
-        let seq: Vec<Vec2> = if pass == 0 {
-            p.clone()
-        } else {
-            p.iter().rev().copied().collect()
-        };
-        for q in seq {
-            while h.len() >= start + 2
-                && (h[h.len() - 1] - h[h.len() - 2]).perp(&(q - h[h.len() - 2])) <= 0.0
-            {
-                h.pop();
-            }
-            h.push(q);
-        }
-        h.pop();
-    }
-    h
 }
 
 /// The camera: what the drone's sensor makes of the world canvas.

@@ -7,7 +7,7 @@ use super::layout::{CROSSWALK_M, Layout};
 use opencv::core::{self, Mat, Point, Rect, Scalar, Size, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
-use urbanflow::geometry::{Vec2, WorldFromRef, left_normal, unit};
+use urbanflow::geometry::{Vec2, WorldFromRef, convex_hull, left_normal, unit};
 use urbanflow::rng::SimRng;
 
 /// Sub-pixel bits for OpenCV drawing (coordinates in 1/16 px).
@@ -228,15 +228,20 @@ pub fn render_scene(
 
     // Ground: grass and soil.
     let mut canvas = texture(size, [72.0, 112.0, 92.0], 10.0, 7.0, &mut cv_rng)?;
-    for _ in 0..40 {
+    // Worn and dry patches: irregular blotches that shade the grass texture.
+    for _ in 0..60 {
         let c = Vec2::new(rng.uniform(-150.0, 150.0), rng.uniform(-100.0, 100.0));
-        let r = rng.uniform(3.0, 14.0);
-        disk(
+        let r = rng.uniform(2.0, 10.0);
+        let blotch: Vec<Vec2> = (0..16)
+            .map(|k| {
+                c + unit(k as f64 * std::f64::consts::TAU / 16.0) * (r * rng.uniform(0.7, 1.15))
+            })
+            .collect();
+        darken(
             &mut canvas,
             &frame,
-            c,
-            r,
-            Scalar::new(88.0, 118.0, 125.0, 0.0),
+            &convex_hull(&blotch),
+            rng.uniform(0.86, 1.12),
         )?;
     }
 
@@ -482,30 +487,6 @@ fn circle_poly(c: Vec2, r: f64) -> Vec<Vec2> {
     (0..24)
         .map(|k| c + unit(k as f64 * std::f64::consts::TAU / 24.0) * r)
         .collect()
-}
-
-fn convex_hull(pts: &[Vec2]) -> Vec<Vec2> {
-    let mut p: Vec<Vec2> = pts.to_vec();
-    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    let mut hull: Vec<Vec2> = Vec::new();
-    for pass in 0..2 {
-        let start = hull.len();
-        for q in if pass == 0 {
-            p.clone()
-        } else {
-            p.iter().rev().copied().collect()
-        } {
-            while hull.len() >= start + 2
-                && (hull[hull.len() - 1] - hull[hull.len() - 2]).perp(&(q - hull[hull.len() - 2]))
-                    <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(q);
-        }
-        hull.pop();
-    }
-    hull
 }
 
 fn draw_markings(

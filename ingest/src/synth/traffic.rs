@@ -779,7 +779,7 @@ mod tests {
                             )
                         };
                         assert!(
-                            !convex_overlap(pa, pb),
+                            !urbanflow::geometry::convex_overlap(pa, pb),
                             "vehicles overlap at t={:.2}: {} / {}",
                             sim.t,
                             desc(*a),
@@ -789,26 +789,5 @@ mod tests {
                 }
             }
         });
-    }
-
-    fn convex_overlap(p: &[Vec2; 4], q: &[Vec2; 4]) -> bool {
-        for poly in [p, q] {
-            for i in 0..4 {
-                let e = poly[(i + 1) % 4] - poly[i];
-                let n = Vec2::new(-e.y, e.x);
-                let (pa, pb) = p
-                    .iter()
-                    .map(|x| n.dot(x))
-                    .fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
-                let (qa, qb) = q
-                    .iter()
-                    .map(|x| n.dot(x))
-                    .fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
-                if pb < qa || qb < pa {
-                    return false;
-                }
-            }
-        }
-        true
     }
 }
