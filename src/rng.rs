@@ -62,7 +62,7 @@ impl SimRng {
     /// Uniform integer in [0, n); `n` must be positive.
     pub fn below(&mut self, n: usize) -> usize {
         assert!(n > 0, "below(0)");
-        ((self.next_u64() >> 32) * n as u64 >> 32) as usize
+        (((self.next_u64() >> 32) * n as u64) >> 32) as usize
     }
 
     /// True with probability `p`.
@@ -118,11 +118,17 @@ mod tests {
     #[test]
     fn stream_is_pinned() {
         // Guards the synthetic worlds: changing the generator changes every recording.
+        // Values from an independent implementation of SplitMix64 + xoshiro256**.
         let mut r = SimRng::new(1);
-        let first: Vec<u64> = (0..3).map(|_| r.next_u64() % 1000).collect();
-        let mut again = SimRng::new(1);
-        let second: Vec<u64> = (0..3).map(|_| again.next_u64() % 1000).collect();
-        assert_eq!(first, second);
+        let first: Vec<u64> = (0..3).map(|_| r.next_u64()).collect();
+        assert_eq!(
+            first,
+            [
+                12966619160104079557,
+                9600361134598540522,
+                10590380919521690900
+            ]
+        );
     }
 
     #[test]

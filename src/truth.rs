@@ -415,6 +415,49 @@ pub struct PairCounts {
     pub first_is_b: usize,
 }
 
+/// A human-readable report of a ground-truth folder's counts.
+pub fn format_summary(meta: &Meta, s: &TruthSummary) -> String {
+    use std::fmt::Write;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "scenario {} seed {}: {} frames at {} fps ({:.1} s), {}x{} px, {} m/px",
+        meta.scenario,
+        meta.seed,
+        meta.n_frames,
+        meta.fps,
+        meta.n_frames as f64 / meta.fps,
+        meta.width,
+        meta.height,
+        meta.m_per_px
+    );
+    let join = |m: &BTreeMap<String, usize>| {
+        m.iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let _ = writeln!(
+        out,
+        "vehicles: {} ({}; {})",
+        s.vehicles,
+        join(&s.maneuvers),
+        join(&s.classes)
+    );
+    for (kind, c) in &s.pairs {
+        let _ = writeln!(
+            out,
+            "pairs {kind}: {} (first through: track_a {}, track_b {})",
+            c.total, c.first_is_a, c.first_is_b
+        );
+    }
+    if s.pairs.is_empty() {
+        let _ = writeln!(out, "pairs: none");
+    }
+    let _ = writeln!(out, "longest standstill: {:.1} s", s.max_stopped_s);
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -544,47 +587,4 @@ mod tests {
         t.pairs[0].first_through = 9;
         assert!(t.validate().is_err());
     }
-}
-
-/// A human-readable report of a ground-truth folder's counts.
-pub fn format_summary(meta: &Meta, s: &TruthSummary) -> String {
-    use std::fmt::Write;
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "scenario {} seed {}: {} frames at {} fps ({:.1} s), {}x{} px, {} m/px",
-        meta.scenario,
-        meta.seed,
-        meta.n_frames,
-        meta.fps,
-        meta.n_frames as f64 / meta.fps,
-        meta.width,
-        meta.height,
-        meta.m_per_px
-    );
-    let join = |m: &BTreeMap<String, usize>| {
-        m.iter()
-            .map(|(k, v)| format!("{k} {v}"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    let _ = writeln!(
-        out,
-        "vehicles: {} ({}; {})",
-        s.vehicles,
-        join(&s.maneuvers),
-        join(&s.classes)
-    );
-    for (kind, c) in &s.pairs {
-        let _ = writeln!(
-            out,
-            "pairs {kind}: {} (first through: track_a {}, track_b {})",
-            c.total, c.first_is_a, c.first_is_b
-        );
-    }
-    if s.pairs.is_empty() {
-        let _ = writeln!(out, "pairs: none");
-    }
-    let _ = writeln!(out, "longest standstill: {:.1} s", s.max_stopped_s);
-    out
 }

@@ -32,11 +32,13 @@ pub enum OrtError {
 
 fn candidate_dirs() -> Vec<PathBuf> {
     let mut dirs = Vec::new();
-    if let Ok(exe) = std::env::current_exe() {
-        if let Some(d) = exe.parent() {
-            dirs.push(d.to_path_buf());
-            dirs.push(d.join("lib"));
-        }
+    if let Some(d) = std::env::current_exe()
+        .ok()
+        .as_deref()
+        .and_then(Path::parent)
+    {
+        dirs.push(d.to_path_buf());
+        dirs.push(d.join("lib"));
     }
     let cache = Path::new(".cache").join("onnxruntime");
     if let Ok(cwd) = std::env::current_dir() {

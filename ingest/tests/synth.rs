@@ -143,7 +143,7 @@ fn vehicles_are_drawn_where_the_truth_says() {
     let (dir, truth) = acceptance();
     let paths = TruthPaths::new(dir.path());
     let background =
-        imgcodecs::imread(&dir.path().join("background.png"), imgcodecs::IMREAD_COLOR).unwrap();
+        imgcodecs::imread(dir.path().join("background.png"), imgcodecs::IMREAD_COLOR).unwrap();
     let size = Size::new(truth.meta.width as i32, truth.meta.height as i32);
     for frame in [0u32, 300, 599] {
         let h = truth.homographies[frame as usize].frame_from_ref();
@@ -190,11 +190,11 @@ fn vehicles_are_drawn_where_the_truth_says() {
         let mut off = Vec::new();
         for k in 0..400 {
             let p = Vec2::new((k % 20) as f64 * 9.0 - 85.0, (k / 20) as f64 * 5.0 - 50.0);
-            if all.iter().all(|q| (q - p).norm() > 9.0) {
-                if let Some(d) = patch_diff(&img, &empty, h.apply(world.ref_from_world(p)).unwrap())
-                {
-                    off.push(d);
-                }
+            if all.iter().any(|q| (q - p).norm() <= 9.0) {
+                continue;
+            }
+            if let Some(d) = patch_diff(&img, &empty, h.apply(world.ref_from_world(p)).unwrap()) {
+                off.push(d);
             }
         }
         off.sort_by(f64::total_cmp);
@@ -212,7 +212,7 @@ fn homographies_relate_the_reference_to_each_frame() {
     // the ground-truth homography: this pins its direction and its values.
     let (dir, truth) = acceptance();
     let paths = TruthPaths::new(dir.path());
-    let reference = imgcodecs::imread(&paths.reference_png(), imgcodecs::IMREAD_GRAYSCALE).unwrap();
+    let reference = imgcodecs::imread(paths.reference_png(), imgcodecs::IMREAD_GRAYSCALE).unwrap();
     let color = read_frame(&paths.video(), 599);
     let mut frame = Mat::default();
     imgproc::cvt_color(&color, &mut frame, imgproc::COLOR_BGR2GRAY, 0).unwrap();

@@ -84,7 +84,8 @@ pub fn center_ref_px(sc: &Scenario) -> Vec2 {
 pub fn synthesize(cfg: &SynthConfig, mut on_frame: impl FnMut(u32, u32)) -> Result<SynthReport> {
     let t_start = Instant::now();
     let sc = &cfg.scenario;
-    if !(cfg.seconds > 0.0) || cfg.seconds > 3600.0 {
+    let seconds_ok = cfg.seconds > 0.0 && cfg.seconds <= 3600.0; // false for NaN too
+    if !seconds_ok {
         bail!("--seconds must be in (0, 3600], got {}", cfg.seconds);
     }
     let n_frames = (cfg.seconds * sc.fps).round().max(1.0) as u32;

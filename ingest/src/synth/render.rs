@@ -280,7 +280,8 @@ impl Camera {
         let mut noise_neg = Mat::default();
         negated.convert_to(&mut noise_neg, core::CV_8UC3, 1.0, 0.0)?;
         let mut rng = SimRng::new(seed).fork(0x6e6f_6973);
-        let brightness_phase = (rng.uniform(0.0, 6.28), rng.uniform(0.0, 6.28));
+        let tau = std::f64::consts::TAU;
+        let brightness_phase = (rng.uniform(0.0, tau), rng.uniform(0.0, tau));
         Ok(Camera {
             size,
             margin_px,

@@ -723,18 +723,17 @@ mod tests {
             for v in &sim.vehicles {
                 let r = &sim.layout.routes[v.route];
                 let before = v.s + v.body.length_m / 2.0 < r.s_stop;
-                if let Some(prev) = was_before.insert(v.id, before) {
-                    if prev && !before {
-                        let aspect = sim
-                            .signal()
-                            .aspect(sim.layout.arms[r.entry_arm].spec.phase, sim.t - sim.dt);
-                        assert_ne!(
-                            aspect,
-                            Aspect::Red,
-                            "vehicle {} crossed its stop line at red",
-                            v.id
-                        );
-                    }
+                let crossed = was_before.insert(v.id, before) == Some(true) && !before;
+                if crossed {
+                    let aspect = sim
+                        .signal()
+                        .aspect(sim.layout.arms[r.entry_arm].spec.phase, sim.t - sim.dt);
+                    assert_ne!(
+                        aspect,
+                        Aspect::Red,
+                        "vehicle {} crossed its stop line at red",
+                        v.id
+                    );
                 }
             }
         });

@@ -12,6 +12,9 @@ use urbanflow::geometry::{Homography, Vec2, WorldFromRef, left_normal, unit};
 use urbanflow::truth::{ArmMeta, HomographyRow, Meta, PairRow, TrackMetaRow, TrackRow, Truth};
 use urbanflow::types::PairKind;
 
+/// Where two routes meet: (arc length on the first, on the second, the point).
+type Conflict = (f64, f64, Vec2);
+
 /// Paths cross "within 10 s" when the two vehicles pass the crossing point that close.
 const PAIR_WINDOW_S: f64 = 10.0;
 
@@ -216,7 +219,7 @@ impl<'a> Recorder<'a> {
 
     fn pairs(&self, renumber: &BTreeMap<i64, i64>) -> Vec<PairRow> {
         let ids: Vec<i64> = renumber.keys().copied().collect();
-        let mut conflicts: BTreeMap<(usize, usize), Option<(f64, f64, Vec2)>> = BTreeMap::new();
+        let mut conflicts: BTreeMap<(usize, usize), Option<Conflict>> = BTreeMap::new();
         let mut out = Vec::new();
         for (i, a_id) in ids.iter().enumerate() {
             for b_id in &ids[i + 1..] {
@@ -279,7 +282,7 @@ impl<'a> Recorder<'a> {
                 });
             }
         }
-        out.sort_by(|x, y| (x.track_a, x.track_b).cmp(&(y.track_a, y.track_b)));
+        out.sort_by_key(|p| (p.track_a, p.track_b));
         out
     }
 }
