@@ -2,7 +2,13 @@
 //! only crate that links OpenCV and ONNX Runtime.
 //!
 //! - [`synth`]: the synthetic drone world with exact ground truth.
+//! - [`video`]: decoding video files, with clear errors for bad ones.
+//! - [`stabilize`]: every frame registered to the reference frame.
 //! - [`ort_runtime`]: finding and loading the ONNX Runtime library.
+//! - [`cvmat`]: conversions between our geometry and OpenCV matrices.
 
+pub mod cvmat;
 pub mod ort_runtime;
+pub mod stabilize;
 pub mod synth;
+pub mod video;

@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
+use urbanflow_ingest::stabilize::{self, Method};
 use urbanflow_ingest::synth::{self, Codec, Scenario, SynthConfig};
 
 #[derive(Parser)]
@@ -38,8 +39,37 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Register every frame of a video to its frame 0: writes frame,h11..h33,score
+    /// (frame_from_ref, as gt/homographies.csv; score 0 = the frame could not be aligned).
+    Stabilize {
+        video: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value_t = Method::Klt)]
+        method: Method,
+        /// Work on frames down-sampled by this factor (1, 2, 4, 8); 2 is the default
+        /// (sub-0.3 px and faster than half the decode rate on 1080p).
+        #[arg(long, default_value_t = stabilize::DEFAULT_DOWNSAMPLE, value_parser = clap::value_parser!(u32).range(1..=8))]
+        downsample: u32,
+    },
+    /// Evaluate a stage against the ground truth of a synthetic recording.
+    Bench {
+        #[command(subcommand)]
+        stage: BenchStage,
+    },
     /// Check that OpenCV's video I/O and the ONNX Runtime library work here.
     Doctor,
+}
+
+#[derive(Subcommand)]
+enum BenchStage {
+    /// Stabilization: every method and down-sampling, like the paper's Table I.
+    Stabilize {
+        #[arg(long)]
+        truth: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn main() -> std::process::ExitCode {
@@ -89,18 +119,7 @@ fn run(cli: Cli) -> Result<()> {
                 render: true,
             };
             tracing::info!(scenario = %cfg.scenario, seed, seconds, out = %out.display(), "synthesizing");
-            let bar = if std::io::stderr().is_terminal() {
-                let b = ProgressBar::new(0);
-                b.set_style(
-                    ProgressStyle::with_template(
-                        "{spinner} rendering [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}",
-                    )
-                    .unwrap(),
-                );
-                Some(b)
-            } else {
-                None
-            };
+            let bar = progress_bar("rendering");
             let report = synth::synthesize(&cfg, |done, total| {
                 if let Some(b) = &bar {
                     b.set_length(total as u64);
@@ -140,6 +159,50 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Stabilize {
+            video,
+            out,
+            method,
+            downsample,
+        } => {
+            let bar = progress_bar("aligning");
+            let s = stabilize::stabilize_video(&video, method, downsample, |done, total| {
+                if let Some(b) = &bar {
+                    b.set_length(total.max(done));
+                    b.set_position(done);
+                }
+            })?;
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            stabilize::write_csv(&out, &s)?;
+            let n = s.alignments.len();
+            println!(
+                "aligned {n} frames in {:.1} s ({:.1} frames/s); {} failed{}; wrote {}",
+                s.elapsed_s,
+                n as f64 / s.elapsed_s,
+                s.failed_frames.len(),
+                if s.failed_frames.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (frames {:?})", s.failed_frames)
+                },
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Bench {
+            stage: BenchStage::Stabilize { truth, json },
+        } => {
+            let configs = [(Method::Klt, 1), (Method::Klt, 2), (Method::Klt, 4)];
+            let report = stabilize::bench::run(&truth, &configs)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", stabilize::bench::format_table(&report));
+            }
+            Ok(())
+        }
         Command::Doctor => {
             println!("opencv: {}", opencv::core::get_version_string()?);
             let backends = opencv::videoio::get_writer_backends()?;
@@ -155,4 +218,16 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// A progress bar on a terminal; nothing otherwise (logs carry the news there).
+fn progress_bar(what: &str) -> Option<ProgressBar> {
+    if !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let b = ProgressBar::new(0);
+    let template =
+        format!("{{spinner}} {what} [{{bar:40}}] {{pos}}/{{len}} frames {{per_sec}} eta {{eta}}");
+    b.set_style(ProgressStyle::with_template(&template).expect("valid template"));
+    Some(b)
 }

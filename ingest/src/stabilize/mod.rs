@@ -1,0 +1,133 @@
+//! Stabilization: the homography `frame_from_ref` of every frame of a video, with a
+//! quality score, in the layout of gt/homographies.csv so the two compare directly.
+//!
+//! - [`klt`]: the default aligner (reference corners tracked by pyramidal LK + MAGSAC).
+//! - [`bench`]: the evaluation against a synthetic recording's ground truth.
+//!
+//! Decoding runs on its own thread, feeding the aligner through a bounded channel.
+
+pub mod bench;
+pub mod klt;
+
+use crate::video::{FrameSource, VideoError};
+use anyhow::{Context, Result};
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+
+pub use klt::{Alignment, KltAligner, KltConfig};
+
+/// The default working resolution: frames down-sampled by 2.
+pub const DEFAULT_DOWNSAMPLE: u32 = 2;
+
+/// The stabilization methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// Reference corners tracked by pyramidal Lucas–Kanade, MAGSAC + least-squares refit.
+    Klt,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Klt => "klt",
+        }
+    }
+}
+
+/// What a stabilization run produced.
+#[derive(Debug, Clone)]
+pub struct Stabilization {
+    pub alignments: Vec<Alignment>,
+    pub failed_frames: Vec<u32>,
+    /// Wall time of the run, decoding included, s.
+    pub elapsed_s: f64,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// Aligns every frame of `video` to its frame 0.
+pub fn stabilize_video(
+    video: &Path,
+    method: Method,
+    downsample: u32,
+    mut progress: impl FnMut(u64, u64),
+) -> Result<Stabilization> {
+    let t0 = Instant::now();
+    let mut source = FrameSource::open(video)?;
+    let info = source.info;
+    let first = source.next_gray()?.ok_or_else(|| VideoError::Truncated {
+        path: video.to_path_buf(),
+        expected: info.frame_count,
+        decoded: 0,
+    })?;
+    let cfg = KltConfig {
+        downsample: downsample.max(1),
+        ..KltConfig::default()
+    };
+    let mut aligner = match method {
+        Method::Klt => KltAligner::new(&first, cfg)?,
+    };
+    let (tx, rx) = std::sync::mpsc::sync_channel::<opencv::core::Mat>(8);
+    let decoder = std::thread::spawn(move || -> Result<(), VideoError> {
+        while let Some(f) = source.next_gray()? {
+            if tx.send(f).is_err() {
+                break;
+            }
+        }
+        source.check_complete()
+    });
+    let mut alignments = vec![Alignment {
+        frame_from_ref: urbanflow::geometry::Homography::identity(),
+        score: 1.0,
+        inliers: 0,
+        rms_px: 0.0,
+        ok: true,
+    }];
+    let mut failed_frames = Vec::new();
+    for frame in rx {
+        let a = aligner.align(&frame)?;
+        if !a.ok {
+            let index = alignments.len() as u32;
+            tracing::warn!(
+                frame = index,
+                "frame could not be aligned; flagged with score 0"
+            );
+            failed_frames.push(index);
+        }
+        alignments.push(a);
+        progress(alignments.len() as u64, info.frame_count);
+    }
+    decoder
+        .join()
+        .map_err(|_| anyhow::anyhow!("the decoder thread panicked"))??;
+    Ok(Stabilization {
+        alignments,
+        failed_frames,
+        elapsed_s: t0.elapsed().as_secs_f64(),
+        width: info.width,
+        height: info.height,
+    })
+}
+
+/// Writes `frame,h11,…,h33,score` (frame_from_ref, as gt/homographies.csv); a failed
+/// frame has score 0.
+pub fn write_csv(path: &Path, s: &Stabilization) -> Result<()> {
+    let tmp = path.with_extension("csv.tmp");
+    let mut w = std::io::BufWriter::new(
+        std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?,
+    );
+    writeln!(w, "frame,h11,h12,h13,h21,h22,h23,h31,h32,h33,score")?;
+    for (i, a) in s.alignments.iter().enumerate() {
+        let h = a.frame_from_ref.to_row_major();
+        write!(w, "{i}")?;
+        for v in h {
+            write!(w, ",{v}")?;
+        }
+        writeln!(w, ",{}", if a.ok { a.score } else { 0.0 })?;
+    }
+    w.flush()?;
+    drop(w);
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}

@@ -1,0 +1,140 @@
+//! Reading drone videos frame by frame with OpenCV's FFmpeg back-end, with clear errors
+//! for the ways a file can be bad (missing, empty, not a video, truncated).
+
+use opencv::core::Mat;
+use opencv::prelude::*;
+use opencv::{imgproc, videoio};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, thiserror::Error)]
+pub enum VideoError {
+    #[error("video {0} does not exist")]
+    Missing(PathBuf),
+    #[error("video {0} is empty (0 bytes)")]
+    Empty(PathBuf),
+    #[error(
+        "{0} is not a readable video (corrupt, truncated before its index, or an unsupported codec)"
+    )]
+    Unreadable(PathBuf),
+    #[error(
+        "video {path} is truncated: its container announces {expected} frames, only {decoded} decode"
+    )]
+    Truncated {
+        path: PathBuf,
+        expected: u64,
+        decoded: u64,
+    },
+    #[error("decoding {path}: {source}")]
+    Decode {
+        path: PathBuf,
+        #[source]
+        source: opencv::Error,
+    },
+}
+
+/// What the container says about a video.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VideoInfo {
+    pub width: u32,
+    pub height: u32,
+    pub fps: f64,
+    /// The frame count the container announces (may be wrong for a damaged file).
+    pub frame_count: u64,
+}
+
+/// A video opened for sequential decoding.
+pub struct FrameSource {
+    path: PathBuf,
+    cap: videoio::VideoCapture,
+    pub info: VideoInfo,
+    decoded: u64,
+}
+
+impl FrameSource {
+    pub fn open(path: &Path) -> Result<FrameSource, VideoError> {
+        let meta = std::fs::metadata(path).map_err(|_| VideoError::Missing(path.to_path_buf()))?;
+        if meta.len() == 0 {
+            return Err(VideoError::Empty(path.to_path_buf()));
+        }
+        let cap =
+            videoio::VideoCapture::from_file(path, videoio::CAP_FFMPEG).map_err(|source| {
+                VideoError::Decode {
+                    path: path.to_path_buf(),
+                    source,
+                }
+            })?;
+        if !cap.is_opened().unwrap_or(false) {
+            return Err(VideoError::Unreadable(path.to_path_buf()));
+        }
+        let get = |p| cap.get(p).unwrap_or(0.0);
+        let info = VideoInfo {
+            width: get(videoio::CAP_PROP_FRAME_WIDTH) as u32,
+            height: get(videoio::CAP_PROP_FRAME_HEIGHT) as u32,
+            fps: get(videoio::CAP_PROP_FPS),
+            frame_count: get(videoio::CAP_PROP_FRAME_COUNT).max(0.0) as u64,
+        };
+        if info.width == 0 || info.height == 0 {
+            return Err(VideoError::Unreadable(path.to_path_buf()));
+        }
+        Ok(FrameSource {
+            path: path.to_path_buf(),
+            cap,
+            info,
+            decoded: 0,
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The next frame (BGR), `None` at the end.
+    pub fn next_bgr(&mut self) -> Result<Option<Mat>, VideoError> {
+        let mut frame = Mat::default();
+        let ok = self
+            .cap
+            .read(&mut frame)
+            .map_err(|source| VideoError::Decode {
+                path: self.path.clone(),
+                source,
+            })?;
+        if !ok || frame.empty() {
+            return Ok(None);
+        }
+        self.decoded += 1;
+        Ok(Some(frame))
+    }
+
+    /// The next frame as 8-bit grey, `None` at the end.
+    pub fn next_gray(&mut self) -> Result<Option<Mat>, VideoError> {
+        let Some(bgr) = self.next_bgr()? else {
+            return Ok(None);
+        };
+        let mut gray = Mat::default();
+        imgproc::cvt_color(&bgr, &mut gray, imgproc::COLOR_BGR2GRAY, 0).map_err(|source| {
+            VideoError::Decode {
+                path: self.path.clone(),
+                source,
+            }
+        })?;
+        Ok(Some(gray))
+    }
+
+    pub fn decoded(&self) -> u64 {
+        self.decoded
+    }
+
+    /// At the end of the stream: an error when fewer frames decoded than announced
+    /// (a few frames of slack: containers round their counts).
+    pub fn check_complete(&self) -> Result<(), VideoError> {
+        let expected = self.info.frame_count;
+        if self.decoded == 0 || (expected > 0 && self.decoded + 2 < expected) {
+            return Err(VideoError::Truncated {
+                path: self.path.clone(),
+                expected,
+                decoded: self.decoded,
+            });
+        }
+        Ok(())
+    }
+}
