@@ -58,13 +58,7 @@ fn read_frame(path: &Path, index: u32) -> Mat {
 }
 
 fn warp(img: &Mat, h: &Homography, size: Size) -> Mat {
-    let m = h.0;
-    let hm = Mat::from_slice_2d(&[
-        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
-        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
-        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
-    ])
-    .unwrap();
+    let hm = urbanflow_ingest::cvmat::mat_from_homography(h).unwrap();
     let mut out = Mat::default();
     imgproc::warp_perspective(
         img,

@@ -303,12 +303,7 @@ impl Camera {
     ) -> opencv::Result<()> {
         let m = self.margin_px as f64;
         let frame_from_canvas = frame_from_ref.compose(&Homography::translation(-m, -m));
-        let h = frame_from_canvas.0;
-        let hm = Mat::from_slice_2d(&[
-            [h[(0, 0)], h[(0, 1)], h[(0, 2)]],
-            [h[(1, 0)], h[(1, 1)], h[(1, 2)]],
-            [h[(2, 0)], h[(2, 1)], h[(2, 2)]],
-        ])?;
+        let hm = crate::cvmat::mat_from_homography(&frame_from_canvas)?;
         imgproc::warp_perspective(
             canvas,
             out,
