@@ -49,7 +49,7 @@ fn assert_free_of(pkg: &str, forbidden: &[&str]) {
 }
 
 #[test]
-fn core_knows_nothing_of_video_models_or_http() {
+fn core_knows_nothing_of_video_models_http_or_tokio() {
     assert_free_of(
         "urbanflow",
         &[
@@ -60,6 +60,7 @@ fn core_knows_nothing_of_video_models_or_http() {
             "axum",
             "hyper",
             "tower-http",
+            "tokio",
         ],
     );
 }

@@ -67,40 +67,44 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Db { command } => {
-            let rt = tokio::runtime::Builder::new_current_thread()
-                .enable_all()
-                .build()?;
-            rt.block_on(async {
-                match command {
-                    DbCommand::Migrate { db } => {
-                        let store = Store::open(&db).await?;
-                        println!("{}: schema version {}", db.display(), store.schema_version().await?);
-                        store.close().await;
-                    }
-                    DbCommand::Info { db, json } => {
-                        let store = Store::open_read_only(&db).await?;
-                        let recordings = store.list_recordings().await?;
-                        if json {
-                            let v = serde_json::json!({
-                                "schema_version": store.schema_version().await?,
-                                "recordings": recordings,
-                            });
-                            println!("{}", serde_json::to_string_pretty(&v)?);
-                        } else {
-                            println!("{}: schema version {} (this build: {})", db.display(), store.schema_version().await?, schema_version_known());
-                            for r in recordings {
-                                println!(
-                                    "  #{:<4} {:<24} site {:<16} {:>7.1} s  {:>5} tracks  {:>4} pairs",
-                                    r.id, r.name, r.site, r.duration_s, r.n_tracks, r.n_pairs
-                                );
-                            }
+        Command::Db { command } => async_io::block_on(async {
+            match command {
+                DbCommand::Migrate { db } => {
+                    let store = Store::open(&db).await?;
+                    println!(
+                        "{}: schema version {}",
+                        db.display(),
+                        store.schema_version().await?
+                    );
+                    store.close().await;
+                }
+                DbCommand::Info { db, json } => {
+                    let store = Store::open_read_only(&db).await?;
+                    let recordings = store.list_recordings().await?;
+                    if json {
+                        let v = serde_json::json!({
+                            "schema_version": store.schema_version().await?,
+                            "recordings": recordings,
+                        });
+                        println!("{}", serde_json::to_string_pretty(&v)?);
+                    } else {
+                        println!(
+                            "{}: schema version {} (this build: {})",
+                            db.display(),
+                            store.schema_version().await?,
+                            schema_version_known()
+                        );
+                        for r in recordings {
+                            println!(
+                                "  #{:<4} {:<24} site {:<16} {:>7.1} s  {:>5} tracks  {:>4} pairs",
+                                r.id, r.name, r.site, r.duration_s, r.n_tracks, r.n_pairs
+                            );
                         }
                     }
                 }
-                anyhow::Ok(())
-            })
-        }
+            }
+            anyhow::Ok(())
+        }),
         Command::Truth {
             command: TruthCommand::Summary { dir, json },
         } => {
