@@ -194,7 +194,18 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench {
             stage: BenchStage::Stabilize { truth, json },
         } => {
-            let configs = [(Method::Klt, 1), (Method::Klt, 2), (Method::Klt, 4)];
+            let configs = [
+                (Method::Klt, 1),
+                (Method::Klt, 2),
+                (Method::Klt, 4),
+                (Method::OrbEcc, 4),
+                (Method::SiftEcc, 4),
+                (Method::AkazeEcc, 4),
+                (Method::Ecc, 4),
+                (Method::Ecc, 8),
+                (Method::Orb, 2),
+                (Method::Sift, 2),
+            ];
             let report = stabilize::bench::run(&truth, &configs)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);

@@ -143,3 +143,52 @@ fn bad_files_get_clear_errors() {
         .unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("does not exist"));
 }
+
+#[test]
+fn every_method_runs_and_roughly_aligns() {
+    // The paper's family are baselines for the table; they must run and land near the
+    // truth, the default must be the most accurate.
+    let dir = tempfile::tempdir().unwrap();
+    let truth = synth(dir.path(), "tee", 4, 1.0);
+    let video = TruthPaths::new(dir.path()).video();
+    let (w, h) = (truth.meta.width as f64, truth.meta.height as f64);
+    let mut medians = Vec::new();
+    for method in [
+        Method::Klt,
+        Method::OrbEcc,
+        Method::SiftEcc,
+        Method::AkazeEcc,
+        Method::Ecc,
+        Method::Orb,
+        Method::Sift,
+    ] {
+        let ds = if method == Method::Klt {
+            stabilize::DEFAULT_DOWNSAMPLE
+        } else {
+            4
+        };
+        let s = stabilize::stabilize_video(&video, method, ds, |_, _| {}).unwrap();
+        assert!(
+            s.failed_frames.is_empty(),
+            "{}: failed {:?}",
+            method.name(),
+            s.failed_frames
+        );
+        let mut errs: Vec<f64> = s
+            .alignments
+            .iter()
+            .zip(&truth.homographies)
+            .map(|(a, t)| corner_error_px(&a.frame_from_ref, &t.frame_from_ref(), w, h))
+            .collect();
+        errs.sort_by(f64::total_cmp);
+        let median = errs[errs.len() / 2];
+        assert!(
+            median < 3.0,
+            "{}: median corner error {median:.2} px",
+            method.name()
+        );
+        medians.push((method.name(), median));
+    }
+    let best = medians.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    assert_eq!(best.0, "klt", "{medians:?}");
+}

@@ -65,7 +65,7 @@ pub struct KltAligner {
     size: Size,
 }
 
-fn scale_h(h: &Homography, k: f64) -> Homography {
+pub(crate) fn scale_h(h: &Homography, k: f64) -> Homography {
     // H at a resolution scaled by k: S·H·S⁻¹ with S = diag(k, k, 1).
     let s = Homography(nalgebra::Matrix3::new(
         k, 0.0, 0.0, 0.0, k, 0.0, 0.0, 0.0, 1.0,
@@ -84,7 +84,7 @@ fn scale_h(h: &Homography, k: f64) -> Homography {
     s.compose(h).compose(&s_inv).normalized()
 }
 
-fn working(gray: &Mat, downsample: u32) -> opencv::Result<Mat> {
+pub(crate) fn working(gray: &Mat, downsample: u32) -> opencv::Result<Mat> {
     if downsample <= 1 {
         return gray.try_clone();
     }

@@ -2,11 +2,13 @@
 //! quality score, in the layout of gt/homographies.csv so the two compare directly.
 //!
 //! - [`klt`]: the default aligner (reference corners tracked by pyramidal LK + MAGSAC).
+//! - [`features`]: the paper's family (ORB/AKAZE/SIFT matching + ECC, and ECC alone).
 //! - [`bench`]: the evaluation against a synthetic recording's ground truth.
 //!
 //! Decoding runs on its own thread, feeding the aligner through a bounded channel.
 
 pub mod bench;
+pub mod features;
 pub mod klt;
 
 use crate::video::{FrameSource, VideoError};
@@ -25,12 +27,90 @@ pub const DEFAULT_DOWNSAMPLE: u32 = 2;
 pub enum Method {
     /// Reference corners tracked by pyramidal Lucas–Kanade, MAGSAC + least-squares refit.
     Klt,
+    /// The paper's policy with ORB (no SURF here): ECC from the last homography while its
+    /// score holds, ORB matching to the reference when it drops.
+    OrbEcc,
+    /// The same policy with AKAZE features.
+    AkazeEcc,
+    /// The same policy with SIFT features.
+    SiftEcc,
+    /// ECC alone, each frame started from the previous frame's homography.
+    Ecc,
+    /// ORB matching to the reference on every frame, no ECC.
+    Orb,
+    /// SIFT matching to the reference on every frame, no ECC.
+    Sift,
 }
 
 impl Method {
     pub fn name(self) -> &'static str {
         match self {
             Method::Klt => "klt",
+            Method::OrbEcc => "orb-ecc",
+            Method::AkazeEcc => "akaze-ecc",
+            Method::SiftEcc => "sift-ecc",
+            Method::Ecc => "ecc",
+            Method::Orb => "orb",
+            Method::Sift => "sift",
+        }
+    }
+}
+
+/// One aligner of any method.
+enum Aligner {
+    Klt(KltAligner),
+    Features(features::FeatureAligner),
+}
+
+impl Aligner {
+    fn new(
+        method: Method,
+        reference: &opencv::core::Mat,
+        downsample: u32,
+    ) -> opencv::Result<Aligner> {
+        use features::{Detector, FeatureAligner, FeatureConfig};
+        let f = |detector, ecc| FeatureConfig {
+            detector,
+            ecc,
+            ecc_drop: 0.02,
+            downsample,
+        };
+        Ok(match method {
+            Method::Klt => Aligner::Klt(KltAligner::new(
+                reference,
+                KltConfig {
+                    downsample,
+                    ..KltConfig::default()
+                },
+            )?),
+            Method::OrbEcc => Aligner::Features(FeatureAligner::new(
+                reference,
+                f(Some(Detector::Orb), true),
+            )?),
+            Method::AkazeEcc => Aligner::Features(FeatureAligner::new(
+                reference,
+                f(Some(Detector::Akaze), true),
+            )?),
+            Method::SiftEcc => Aligner::Features(FeatureAligner::new(
+                reference,
+                f(Some(Detector::Sift), true),
+            )?),
+            Method::Ecc => Aligner::Features(FeatureAligner::new(reference, f(None, true))?),
+            Method::Orb => Aligner::Features(FeatureAligner::new(
+                reference,
+                f(Some(Detector::Orb), false),
+            )?),
+            Method::Sift => Aligner::Features(FeatureAligner::new(
+                reference,
+                f(Some(Detector::Sift), false),
+            )?),
+        })
+    }
+
+    fn align(&mut self, frame: &opencv::core::Mat) -> opencv::Result<Alignment> {
+        match self {
+            Aligner::Klt(a) => a.align(frame),
+            Aligner::Features(a) => a.align(frame),
         }
     }
 }
@@ -61,13 +141,7 @@ pub fn stabilize_video(
         expected: info.frame_count,
         decoded: 0,
     })?;
-    let cfg = KltConfig {
-        downsample: downsample.max(1),
-        ..KltConfig::default()
-    };
-    let mut aligner = match method {
-        Method::Klt => KltAligner::new(&first, cfg)?,
-    };
+    let mut aligner = Aligner::new(method, &first, downsample.max(1))?;
     let (tx, rx) = std::sync::mpsc::sync_channel::<opencv::core::Mat>(8);
     let decoder = std::thread::spawn(move || -> Result<(), VideoError> {
         while let Some(f) = source.next_gray()? {
