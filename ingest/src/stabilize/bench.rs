@@ -230,7 +230,7 @@ pub fn run(dir: &Path, configs: &[(Method, u32)]) -> Result<BenchReport> {
 /// The table as text.
 pub fn format_table(r: &BenchReport) -> String {
     let mut out = format!(
-        "{} frames; decode-only {:.1} frames/s; default {}\n{:<8} {:>3} {:>10} {:>8} {:>9} {:>6} {:>9} {:>9} {:>7} {:>6}\n",
+        "{} frames; decode-only {:.1} frames/s; default {}\n{:<10} {:>3} {:>10} {:>8} {:>9} {:>6} {:>9} {:>9} {:>7} {:>6}\n",
         r.frames,
         r.decode_fps,
         r.default,
@@ -247,7 +247,7 @@ pub fn format_table(r: &BenchReport) -> String {
     );
     for m in &r.methods {
         out += &format!(
-            "{:<8} {:>3} {:>10.4} {:>8.1} {:>9.2} {:>6.3} {:>9.3} {:>9.3} {:>6.1}% {:>6}\n",
+            "{:<10} {:>3} {:>10.4} {:>8.1} {:>9.2} {:>6.3} {:>9.3} {:>9.3} {:>6.1}% {:>6}\n",
             m.method,
             m.downsample,
             m.secs_per_frame,
