@@ -69,6 +69,9 @@ enum BenchStage {
         truth: PathBuf,
         #[arg(long)]
         json: bool,
+        /// Only these methods, e.g. `klt` or `klt,ecc` (all down-samplings of each).
+        #[arg(long, value_delimiter = ',', value_enum)]
+        only: Vec<Method>,
     },
 }
 
@@ -192,7 +195,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Bench {
-            stage: BenchStage::Stabilize { truth, json },
+            stage: BenchStage::Stabilize { truth, json, only },
         } => {
             let configs = [
                 (Method::Klt, 1),
@@ -206,6 +209,10 @@ fn run(cli: Cli) -> Result<()> {
                 (Method::Orb, 2),
                 (Method::Sift, 2),
             ];
+            let configs: Vec<(Method, u32)> = configs
+                .into_iter()
+                .filter(|(m, _)| only.is_empty() || only.contains(m))
+                .collect();
             let report = stabilize::bench::run(&truth, &configs)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);

@@ -69,12 +69,17 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[i]
 }
 
-/// Decode-only throughput of the file, frames/s.
+/// Decode-only throughput of the file, frames/s: the best of two passes, so that a cold
+/// file cache does not flatter the methods measured against it.
 fn decode_fps(video: &Path) -> Result<f64> {
-    let t = Instant::now();
-    let mut src = FrameSource::open(video)?;
-    while src.next_bgr()?.is_some() {}
-    Ok(src.decoded() as f64 / t.elapsed().as_secs_f64())
+    let mut best: f64 = 0.0;
+    for _ in 0..2 {
+        let t = Instant::now();
+        let mut src = FrameSource::open(video)?;
+        while src.next_bgr()?.is_some() {}
+        best = best.max(src.decoded() as f64 / t.elapsed().as_secs_f64());
+    }
+    Ok(best)
 }
 
 /// Where vehicles drove, in reference pixels: the road region for SSIM.

@@ -176,8 +176,12 @@ impl FeatureAligner {
     }
 
     pub fn align(&mut self, frame_gray: &Mat) -> opencv::Result<Alignment> {
+        self.align_working(&working(frame_gray, self.cfg.downsample)?)
+    }
+
+    /// Registers a frame already down-sampled to the working resolution.
+    pub fn align_working(&mut self, frame: &Mat) -> opencv::Result<Alignment> {
         self.frames_seen += 1;
-        let frame = working(frame_gray, self.cfg.downsample)?;
         let mut start = self.last;
         let mut inliers = 0;
         let use_features = match self.cfg.detector {
@@ -189,7 +193,7 @@ impl FeatureAligner {
             }
         };
         if use_features {
-            match self.match_features(&frame)? {
+            match self.match_features(frame)? {
                 Some((h, n)) => {
                     start = h;
                     inliers = n;
@@ -199,7 +203,7 @@ impl FeatureAligner {
             }
         }
         let (h, score) = if self.cfg.ecc {
-            match self.ecc(&frame, &start)? {
+            match self.ecc(frame, &start)? {
                 Some((h, cc)) if cc > 0.3 => (h, cc),
                 _ => return Ok(self.failed()),
             }

@@ -30,7 +30,7 @@ pub struct KltConfig {
 impl Default for KltConfig {
     fn default() -> Self {
         KltConfig {
-            n_points: 1500,
+            n_points: 1000,
             window_px: 15,
             pyramid_levels: 2,
             downsample: 1,
@@ -142,8 +142,13 @@ impl KltAligner {
 
     /// Registers one frame (8-bit grey, full resolution) to the reference.
     pub fn align(&mut self, frame_gray: &Mat) -> opencv::Result<Alignment> {
-        let frame = working(frame_gray, self.cfg.downsample)?;
-        let (mean, std) = mean_std(&frame)?;
+        self.align_working(&working(frame_gray, self.cfg.downsample)?)
+    }
+
+    /// Registers a frame already down-sampled to the working resolution (the decoder
+    /// thread does that, off the aligner's critical path).
+    pub fn align_working(&mut self, frame: &Mat) -> opencv::Result<Alignment> {
+        let (mean, std) = mean_std(frame)?;
         if std < 2.0 || self.ref_pts.len() < 20 {
             return Ok(self.failed()); // blank frame (or a reference with nothing to track)
         }

@@ -107,10 +107,11 @@ impl Aligner {
         })
     }
 
-    fn align(&mut self, frame: &opencv::core::Mat) -> opencv::Result<Alignment> {
+    /// Aligns a frame already at the working resolution.
+    fn align_working(&mut self, frame: &opencv::core::Mat) -> opencv::Result<Alignment> {
         match self {
-            Aligner::Klt(a) => a.align(frame),
-            Aligner::Features(a) => a.align(frame),
+            Aligner::Klt(a) => a.align_working(frame),
+            Aligner::Features(a) => a.align_working(frame),
         }
     }
 }
@@ -141,10 +142,16 @@ pub fn stabilize_video(
         expected: info.frame_count,
         decoded: 0,
     })?;
-    let mut aligner = Aligner::new(method, &first, downsample.max(1))?;
+    let downsample = downsample.max(1);
+    let mut aligner = Aligner::new(method, &first, downsample)?;
     let (tx, rx) = std::sync::mpsc::sync_channel::<opencv::core::Mat>(8);
     let decoder = std::thread::spawn(move || -> Result<(), VideoError> {
         while let Some(f) = source.next_gray()? {
+            // Down-sampling here keeps it off the aligner's thread.
+            let f = klt::working(&f, downsample).map_err(|e| VideoError::Decode {
+                path: source.path().to_path_buf(),
+                source: e,
+            })?;
             if tx.send(f).is_err() {
                 break;
             }
@@ -160,7 +167,7 @@ pub fn stabilize_video(
     }];
     let mut failed_frames = Vec::new();
     for frame in rx {
-        let a = aligner.align(&frame)?;
+        let a = aligner.align_working(&frame)?;
         if !a.ok {
             let index = alignments.len() as u32;
             tracing::warn!(
