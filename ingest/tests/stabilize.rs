@@ -192,3 +192,59 @@ fn every_method_runs_and_roughly_aligns() {
     let best = medians.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
     assert_eq!(best.0, "klt", "{medians:?}");
 }
+
+#[test]
+fn a_sudden_jump_is_found_again() {
+    // From frame 12 on the image is shifted by (90, -70) px, far beyond LK's reach from
+    // the previous frame's homography: the ORB matcher in reserve must find it.
+    let dir = tempfile::tempdir().unwrap();
+    let truth = synth(dir.path(), "tee", 6, 1.0);
+    let src = TruthPaths::new(dir.path()).video();
+    let dst = dir.path().join("jump.mp4");
+    let mut cap = videoio::VideoCapture::from_file(&src, videoio::CAP_FFMPEG).unwrap();
+    let fourcc = videoio::VideoWriter::fourcc('m', 'p', '4', 'v').unwrap();
+    let mut w = videoio::VideoWriter::new(&dst, fourcc, 25.0, Size::new(1920, 1080), true).unwrap();
+    let shift = urbanflow::geometry::Homography::translation(90.0, -70.0);
+    let shift_m = urbanflow_ingest::cvmat::mat_from_homography(&shift).unwrap();
+    let mut i = 0;
+    loop {
+        let mut f = Mat::default();
+        if !cap.read(&mut f).unwrap() || f.empty() {
+            break;
+        }
+        if i >= 12 {
+            let mut moved = Mat::default();
+            opencv::imgproc::warp_perspective(
+                &f,
+                &mut moved,
+                &shift_m,
+                Size::new(1920, 1080),
+                opencv::imgproc::INTER_LINEAR,
+                opencv::core::BORDER_REPLICATE,
+                Scalar::all(0.0),
+            )
+            .unwrap();
+            f = moved;
+        }
+        w.write(&f).unwrap();
+        i += 1;
+    }
+    w.release().unwrap();
+    let s = stabilize::stabilize_video(&dst, Method::Klt, stabilize::DEFAULT_DOWNSAMPLE, |_, _| {})
+        .unwrap();
+    assert!(
+        s.failed_frames.is_empty(),
+        "lost frames {:?}",
+        s.failed_frames
+    );
+    for (k, (a, t)) in s.alignments.iter().zip(&truth.homographies).enumerate() {
+        let expected = if k >= 12 {
+            shift.compose(&t.frame_from_ref())
+        } else {
+            t.frame_from_ref()
+        };
+        let e = corner_error_px(&a.frame_from_ref, &expected, 1920.0, 1080.0);
+        // Twice-compressed video: a looser bound than the clean tests; a lost lock is ~110 px off.
+        assert!(e < 2.0, "frame {k}: {e:.2} px off");
+    }
+}

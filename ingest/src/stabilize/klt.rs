@@ -145,6 +145,12 @@ impl KltAligner {
         self.align_working(&working(frame_gray, self.cfg.downsample)?)
     }
 
+    /// Starts the next frame from `frame_from_ref` (full resolution), e.g. after a
+    /// feature matcher found a frame that LK lost.
+    pub fn reseed(&mut self, frame_from_ref: &Homography) {
+        self.last = scale_h(frame_from_ref, 1.0 / self.cfg.downsample as f64);
+    }
+
     /// Registers a frame already down-sampled to the working resolution (the decoder
     /// thread does that, off the aligner's critical path).
     pub fn align_working(&mut self, frame: &Mat) -> opencv::Result<Alignment> {

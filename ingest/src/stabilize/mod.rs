@@ -56,9 +56,11 @@ impl Method {
     }
 }
 
-/// One aligner of any method.
+/// One aligner of any method. KLT keeps an ORB matcher to the reference in reserve: when
+/// it loses lock (a jerk of the gimbal larger than LK's reach), ORB finds the frame again
+/// and KLT retries from there.
 enum Aligner {
-    Klt(KltAligner),
+    Klt(KltAligner, Box<features::FeatureAligner>),
     Features(features::FeatureAligner),
 }
 
@@ -76,13 +78,19 @@ impl Aligner {
             downsample,
         };
         Ok(match method {
-            Method::Klt => Aligner::Klt(KltAligner::new(
-                reference,
-                KltConfig {
-                    downsample,
-                    ..KltConfig::default()
-                },
-            )?),
+            Method::Klt => Aligner::Klt(
+                KltAligner::new(
+                    reference,
+                    KltConfig {
+                        downsample,
+                        ..KltConfig::default()
+                    },
+                )?,
+                Box::new(FeatureAligner::new(
+                    reference,
+                    f(Some(Detector::Orb), false),
+                )?),
+            ),
             Method::OrbEcc => Aligner::Features(FeatureAligner::new(
                 reference,
                 f(Some(Detector::Orb), true),
@@ -110,7 +118,18 @@ impl Aligner {
     /// Aligns a frame already at the working resolution.
     fn align_working(&mut self, frame: &opencv::core::Mat) -> opencv::Result<Alignment> {
         match self {
-            Aligner::Klt(a) => a.align_working(frame),
+            Aligner::Klt(klt, orb) => {
+                let a = klt.align_working(frame)?;
+                if a.ok {
+                    return Ok(a);
+                }
+                let found = orb.align_working(frame)?;
+                if !found.ok {
+                    return Ok(a);
+                }
+                klt.reseed(&found.frame_from_ref);
+                klt.align_working(frame)
+            }
             Aligner::Features(a) => a.align_working(frame),
         }
     }
