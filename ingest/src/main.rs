@@ -118,8 +118,6 @@ fn run(cli: Cli) -> Result<()> {
                 out_dir: out.clone(),
                 codec,
                 clean,
-                write_video: true,
-                render: true,
             };
             tracing::info!(scenario = %cfg.scenario, seed, seconds, out = %out.display(), "synthesizing");
             let bar = progress_bar("rendering");

@@ -7,7 +7,8 @@ use opencv::videoio;
 use std::path::Path;
 use std::process::Command;
 use urbanflow::truth::{Truth, TruthPaths};
-use urbanflow_ingest::stabilize::{self, Method, bench::corner_error_px};
+use urbanflow_ingest::stabilize::bench::{corner_error_px, sorted_corner_errors};
+use urbanflow_ingest::stabilize::{self, Method};
 use urbanflow_ingest::synth::{Codec, Scenario, SynthConfig, synthesize};
 
 fn synth(dir: &Path, scenario: &str, seed: u64, seconds: f64) -> Truth {
@@ -18,8 +19,6 @@ fn synth(dir: &Path, scenario: &str, seed: u64, seconds: f64) -> Truth {
         out_dir: dir.to_path_buf(),
         codec: Codec::Mp4v,
         clean: false,
-        write_video: true,
-        render: true,
     };
     synthesize(&cfg, |_, _| {}).unwrap().truth
 }
@@ -38,13 +37,7 @@ fn aligns_to_a_fraction_of_a_pixel() {
     assert_eq!(s.alignments.len(), truth.homographies.len());
     assert!(s.failed_frames.is_empty(), "{:?}", s.failed_frames);
     let (w, h) = (truth.meta.width as f64, truth.meta.height as f64);
-    let mut errs: Vec<f64> = s
-        .alignments
-        .iter()
-        .zip(&truth.homographies)
-        .map(|(a, t)| corner_error_px(&a.frame_from_ref, &t.frame_from_ref(), w, h))
-        .collect();
-    errs.sort_by(f64::total_cmp);
+    let errs = sorted_corner_errors(&s, &truth);
     let (median, worst) = (errs[errs.len() / 2], errs[errs.len() - 1]);
     assert!(
         median < 0.3 && worst < 1.0,
@@ -151,7 +144,6 @@ fn every_method_runs_and_roughly_aligns() {
     let dir = tempfile::tempdir().unwrap();
     let truth = synth(dir.path(), "tee", 4, 1.0);
     let video = TruthPaths::new(dir.path()).video();
-    let (w, h) = (truth.meta.width as f64, truth.meta.height as f64);
     let mut medians = Vec::new();
     for method in [
         Method::Klt,
@@ -174,13 +166,7 @@ fn every_method_runs_and_roughly_aligns() {
             method.name(),
             s.failed_frames
         );
-        let mut errs: Vec<f64> = s
-            .alignments
-            .iter()
-            .zip(&truth.homographies)
-            .map(|(a, t)| corner_error_px(&a.frame_from_ref, &t.frame_from_ref(), w, h))
-            .collect();
-        errs.sort_by(f64::total_cmp);
+        let errs = sorted_corner_errors(&s, &truth);
         let median = errs[errs.len() / 2];
         assert!(
             median < 3.0,

@@ -19,8 +19,6 @@ fn config(scenario: &str, seed: u64, seconds: f64, out: &Path) -> SynthConfig {
         out_dir: out.to_path_buf(),
         codec: Codec::Mp4v,
         clean: false,
-        write_video: true,
-        render: true,
     }
 }
 

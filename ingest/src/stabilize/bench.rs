@@ -61,6 +61,20 @@ pub fn corner_error_px(
         / 4.0
 }
 
+/// Corner error of every frame after the reference, sorted ascending.
+pub fn sorted_corner_errors(s: &Stabilization, truth: &Truth) -> Vec<f64> {
+    let (w, h) = (truth.meta.width as f64, truth.meta.height as f64);
+    let mut errs: Vec<f64> = s
+        .alignments
+        .iter()
+        .zip(&truth.homographies)
+        .skip(1)
+        .map(|(a, t)| corner_error_px(&a.frame_from_ref, &t.frame_from_ref(), w, h))
+        .collect();
+    errs.sort_by(f64::total_cmp);
+    errs
+}
+
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
@@ -156,11 +170,12 @@ pub fn ssim_masked(a: &Mat, b: &Mat, mask: &Mat) -> Result<f64> {
 
 /// SSIM over the road between each sampled frame brought into the reference frame and
 /// the noise-free reference image.
-fn ssim_road(video: &Path, truth: &Truth, s: &Stabilization, every: usize) -> Result<f64> {
-    let paths = TruthPaths::new(truth_dir_of(video));
+fn ssim_road(dir: &Path, truth: &Truth, s: &Stabilization, every: usize) -> Result<f64> {
+    let paths = TruthPaths::new(dir);
+    let video = paths.video();
     let reference = imgcodecs::imread(paths.reference_png(), imgcodecs::IMREAD_GRAYSCALE)?;
     let mask = road_mask(truth)?;
-    let mut src = FrameSource::open(video)?;
+    let mut src = FrameSource::open(&video)?;
     let (mut sum, mut n) = (0.0, 0);
     let mut i = 0usize;
     while let Some(frame) = src.next_gray()? {
@@ -187,28 +202,16 @@ fn ssim_road(video: &Path, truth: &Truth, s: &Stabilization, every: usize) -> Re
     Ok(sum / n.max(1) as f64)
 }
 
-fn truth_dir_of(video: &Path) -> std::path::PathBuf {
-    video.parent().map(Path::to_path_buf).unwrap_or_default()
-}
-
 /// Runs every (method, down-sampling) on the recording in `dir`.
 pub fn run(dir: &Path, configs: &[(Method, u32)]) -> Result<BenchReport> {
     let truth = Truth::read(dir)?;
     let video = TruthPaths::new(dir).video();
     let decode = decode_fps(&video)?;
-    let (w, h) = (truth.meta.width as f64, truth.meta.height as f64);
     let mut methods = Vec::new();
     for &(method, downsample) in configs {
         let s = stabilize_video(&video, method, downsample, |_, _| {})?;
         let n = s.alignments.len();
-        let mut errs: Vec<f64> = s
-            .alignments
-            .iter()
-            .zip(&truth.homographies)
-            .skip(1)
-            .map(|(a, t)| corner_error_px(&a.frame_from_ref, &t.frame_from_ref(), w, h))
-            .collect();
-        errs.sort_by(f64::total_cmp);
+        let errs = sorted_corner_errors(&s, &truth);
         let secs_per_frame = s.elapsed_s / n as f64;
         methods.push(MethodResult {
             method: method.name().to_string(),
@@ -216,7 +219,7 @@ pub fn run(dir: &Path, configs: &[(Method, u32)]) -> Result<BenchReport> {
             secs_per_frame,
             frames_per_sec: 1.0 / secs_per_frame,
             speed_vs_decode: (1.0 / secs_per_frame) / decode,
-            ssim_road: ssim_road(&video, &truth, &s, 10)?,
+            ssim_road: ssim_road(dir, &truth, &s, 10)?,
             corner_err_px_median: percentile(&errs, 0.5),
             corner_err_px_p99: percentile(&errs, 0.99),
             share_under_1px: errs.iter().filter(|e| **e < 1.0).count() as f64

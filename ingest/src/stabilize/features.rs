@@ -114,13 +114,7 @@ impl FeatureAligner {
     }
 
     fn failed(&self) -> Alignment {
-        Alignment {
-            frame_from_ref: scale_h(&self.last, self.cfg.downsample as f64),
-            score: 0.0,
-            inliers: 0,
-            rms_px: f64::NAN,
-            ok: false,
-        }
+        Alignment::failed(&self.last, self.cfg.downsample)
     }
 
     /// Features of `frame` matched to the reference: a MAGSAC homography and its inliers.

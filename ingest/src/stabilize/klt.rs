@@ -54,6 +54,20 @@ pub struct Alignment {
     pub ok: bool,
 }
 
+impl Alignment {
+    /// A frame that could not be aligned: flagged, carrying the last good registration
+    /// (given at the working resolution of `downsample`) as a prediction only.
+    pub fn failed(last_working: &Homography, downsample: u32) -> Alignment {
+        Alignment {
+            frame_from_ref: scale_h(last_working, downsample as f64),
+            score: 0.0,
+            inliers: 0,
+            rms_px: f64::NAN,
+            ok: false,
+        }
+    }
+}
+
 pub struct KltAligner {
     cfg: KltConfig,
     reference: Mat,
@@ -131,13 +145,7 @@ impl KltAligner {
     }
 
     fn failed(&self) -> Alignment {
-        Alignment {
-            frame_from_ref: scale_h(&self.last, self.cfg.downsample as f64),
-            score: 0.0,
-            inliers: 0,
-            rms_px: f64::NAN,
-            ok: false,
-        }
+        Alignment::failed(&self.last, self.cfg.downsample)
     }
 
     /// Registers one frame (8-bit grey, full resolution) to the reference.

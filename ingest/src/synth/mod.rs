@@ -60,16 +60,13 @@ pub struct SynthConfig {
     pub codec: Codec,
     /// No brightness drift and no sensor noise (for tests of geometry).
     pub clean: bool,
-    /// Write no video; still renders unless `render` is false.
-    pub write_video: bool,
-    pub render: bool,
 }
 
 /// What was written, and how fast.
 #[derive(Debug, Clone)]
 pub struct SynthReport {
     pub truth: Truth,
-    pub video: Option<PathBuf>,
+    pub video: PathBuf,
     pub render_fps: f64,
     pub elapsed_s: f64,
 }
@@ -129,11 +126,7 @@ pub fn synthesize(cfg: &SynthConfig, mut on_frame: impl FnMut(u32, u32)) -> Resu
     }
 
     let tmp_video = cfg.out_dir.join("video.tmp.mp4");
-    let writer = if cfg.write_video && cfg.render {
-        Some(VideoSink::start(&tmp_video, cfg.codec, sc.fps, frame_size)?)
-    } else {
-        None
-    };
+    let writer = VideoSink::start(&tmp_video, cfg.codec, sc.fps, frame_size)?;
     let mut recorder = truth::Recorder::new(&layout, &scene, world, sc, n_frames);
     let t_render = Instant::now();
     let mut projected = Mat::default();
@@ -141,48 +134,38 @@ pub fn synthesize(cfg: &SynthConfig, mut on_frame: impl FnMut(u32, u32)) -> Resu
         sim.t = f as f64 * dt;
         let states: Vec<_> = sim.vehicles.iter().map(|v| (sim.state_of(v), v)).collect();
         recorder.record(f, &frame_from_ref[f as usize], &states);
-        if cfg.render {
-            let sprites: Vec<render::Sprite> = states
-                .iter()
-                .map(|(s, v)| render::Sprite {
-                    pos: s.pos,
-                    heading_rad: s.heading_rad,
-                    body: &v.body,
-                })
-                .collect();
-            painter.paint(&scene, &sprites)?;
-            cam.project(&painter.work, &frame_from_ref[f as usize], &mut projected)?;
-            if f == 0 {
-                write_png(&paths.reference_png(), &projected)?;
-                let mut empty = Mat::default();
-                cam.project(&scene.canvas, &frame_from_ref[0], &mut empty)?;
-                write_png(&cfg.out_dir.join("background.png"), &empty)?;
-            }
-            let out = if cfg.clean {
-                projected.try_clone()?
-            } else {
-                let mut exposed = Mat::default();
-                cam.expose(&projected, sim.t, &mut exposed)?;
-                exposed
-            };
-            if let Some(w) = &writer {
-                w.send(out)?;
-            }
+        let sprites: Vec<render::Sprite> = states
+            .iter()
+            .map(|(s, v)| render::Sprite {
+                pos: s.pos,
+                heading_rad: s.heading_rad,
+                body: &v.body,
+            })
+            .collect();
+        painter.paint(&scene, &sprites)?;
+        cam.project(&painter.work, &frame_from_ref[f as usize], &mut projected)?;
+        if f == 0 {
+            write_png(&paths.reference_png(), &projected)?;
+            let mut empty = Mat::default();
+            cam.project(&scene.canvas, &frame_from_ref[0], &mut empty)?;
+            write_png(&cfg.out_dir.join("background.png"), &empty)?;
         }
+        let out = if cfg.clean {
+            projected.try_clone()?
+        } else {
+            let mut exposed = Mat::default();
+            cam.expose(&projected, sim.t, &mut exposed)?;
+            exposed
+        };
+        writer.send(out)?;
         sim.step();
         on_frame(f + 1, n_frames);
     }
     let render_s = t_render.elapsed().as_secs_f64();
-    let video = match writer {
-        Some(w) => {
-            w.finish()?;
-            let final_path = paths.video();
-            std::fs::rename(&tmp_video, &final_path)
-                .with_context(|| format!("moving video to {}", final_path.display()))?;
-            Some(final_path)
-        }
-        None => None,
-    };
+    writer.finish()?;
+    let video = paths.video();
+    std::fs::rename(&tmp_video, &video)
+        .with_context(|| format!("moving video to {}", video.display()))?;
     let truth = recorder.finish(cfg.seed, sim.signal().describe());
     truth
         .validate()
