@@ -217,6 +217,51 @@ pub fn convex_overlap(p: &[Vec2], q: &[Vec2]) -> bool {
     true
 }
 
+/// The signed area of a polygon (positive when counter-clockwise in a y-up frame).
+pub fn polygon_area(poly: &[Vec2]) -> f64 {
+    (0..poly.len())
+        .map(|i| poly[i].perp(&poly[(i + 1) % poly.len()]))
+        .sum::<f64>()
+        / 2.0
+}
+
+/// The intersection of two convex polygons (Sutherland–Hodgman clipping of `subject` by
+/// each edge of `clip`); either winding, empty when they do not overlap.
+pub fn convex_intersection(subject: &[Vec2], clip: &[Vec2]) -> Vec<Vec2> {
+    if subject.len() < 3 || clip.len() < 3 {
+        return Vec::new();
+    }
+    let orient = polygon_area(clip).signum();
+    let mut out: Vec<Vec2> = subject.to_vec();
+    for i in 0..clip.len() {
+        let (a, b) = (clip[i], clip[(i + 1) % clip.len()]);
+        let side = |p: &Vec2| (b - a).perp(&(p - a)) * orient;
+        let input = std::mem::take(&mut out);
+        for j in 0..input.len() {
+            let (p, q) = (input[j], input[(j + 1) % input.len()]);
+            let (sp, sq) = (side(&p), side(&q));
+            if sp >= 0.0 {
+                out.push(p);
+            }
+            if (sp >= 0.0) != (sq >= 0.0) {
+                let t = sp / (sp - sq);
+                out.push(p + (q - p) * t);
+            }
+        }
+        if out.is_empty() {
+            break;
+        }
+    }
+    out
+}
+
+/// Intersection over union of two convex polygons, 0..1.
+pub fn convex_iou(p: &[Vec2], q: &[Vec2]) -> f64 {
+    let inter = polygon_area(&convex_intersection(p, q)).abs();
+    let union = polygon_area(p).abs() + polygon_area(q).abs() - inter;
+    if union <= 0.0 { 0.0 } else { inter / union }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -289,5 +334,25 @@ mod tests {
         assert!(point_in_convex(&c, Vec2::new(1.0, 2.0)));
         assert!(!point_in_convex(&c, Vec2::new(5.0, 2.0)));
         assert!(((c[0] - c[3]).norm() - 4.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn iou_of_boxes() {
+        let a = box_corners(Vec2::new(0.0, 0.0), 0.0, 4.0, 2.0);
+        assert!((convex_iou(&a, &a) - 1.0).abs() < 1e-12);
+        // Shifted by half its length: overlap 2x2 of a union 4x2 + 4x2 - 4.
+        let b = box_corners(Vec2::new(2.0, 0.0), 0.0, 4.0, 2.0);
+        assert!((convex_iou(&a, &b) - 4.0 / 12.0).abs() < 1e-12);
+        // Winding does not matter.
+        let mut r = b.to_vec();
+        r.reverse();
+        assert!((convex_iou(&a, &r) - 4.0 / 12.0).abs() < 1e-12);
+        let far = box_corners(Vec2::new(9.0, 0.0), 0.0, 4.0, 2.0);
+        assert_eq!(convex_iou(&a, &far), 0.0);
+        // A square and the same square turned 45 degrees: the octagon 8(sqrt2-1) of 4.
+        let s = box_corners(Vec2::new(0.0, 0.0), 0.0, 2.0, 2.0);
+        let t = box_corners(Vec2::new(0.0, 0.0), std::f64::consts::FRAC_PI_4, 2.0, 2.0);
+        let inter = 8.0 * (2f64.sqrt() - 1.0);
+        assert!((convex_iou(&s, &t) - inter / (8.0 - inter)).abs() < 1e-9);
     }
 }

@@ -3,12 +3,14 @@
 //!
 //! - [`types`]: identifiers, maneuvers, pair kinds, vehicle classes.
 //! - [`geometry`]: points, angles, homographies and the world frame.
+//! - [`detection`]: oriented vehicle boxes in reference-frame pixels, as detectors report them.
 //! - [`rng`]: the deterministic generator behind every synthetic world.
 //! - [`truth`]: the ground-truth folder format that synthetic recordings carry.
 //! - [`dataset`]: recordings, tracks, points and pairs as plain data.
 //! - [`store`]: the SQLite database (sqlx, migrations in `migrations/`).
 
 pub mod dataset;
+pub mod detection;
 pub mod geometry;
 pub mod rng;
 pub mod store;

@@ -4,10 +4,12 @@
 //! - [`synth`]: the synthetic drone world with exact ground truth.
 //! - [`video`]: decoding video files, with clear errors for bad ones.
 //! - [`stabilize`]: every frame registered to the reference frame.
+//! - [`detect`]: vehicles as oriented boxes, classical (background) or ONNX models.
 //! - [`ort_runtime`]: finding and loading the ONNX Runtime library.
 //! - [`cvmat`]: conversions between our geometry and OpenCV matrices.
 
 pub mod cvmat;
+pub mod detect;
 pub mod ort_runtime;
 pub mod stabilize;
 pub mod synth;

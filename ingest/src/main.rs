@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
+use urbanflow_ingest::detect;
 use urbanflow_ingest::stabilize::{self, Method};
 use urbanflow_ingest::synth::{self, Codec, Scenario, SynthConfig};
 
@@ -57,6 +58,20 @@ enum Command {
         #[command(subcommand)]
         stage: BenchStage,
     },
+    /// Detect the vehicles of every frame: writes the detections CSV (oriented boxes in
+    /// reference-frame pixels), the background and the road mask next to it.
+    Detect {
+        video: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// Metres per reference-frame pixel (sizes decide the vehicle class).
+        #[arg(long)]
+        m_per_px: f64,
+        /// A road mask image in reference-frame pixels (non-zero = road); without it the
+        /// road is where vehicles moved.
+        #[arg(long)]
+        road_mask: Option<PathBuf>,
+    },
     /// Check that OpenCV's video I/O and the ONNX Runtime library work here.
     Doctor,
 }
@@ -72,6 +87,16 @@ enum BenchStage {
         /// Only these methods, e.g. `klt` or `klt,ecc` (all down-samplings of each).
         #[arg(long, value_delimiter = ',', value_enum)]
         only: Vec<Method>,
+    },
+    /// Detection: precision, recall, mean IoU of the boxes, like the paper's Table II.
+    Detect {
+        #[arg(long)]
+        truth: PathBuf,
+        #[arg(long)]
+        json: bool,
+        /// Also write the background, the road mask and the detections here.
+        #[arg(long)]
+        save: Option<PathBuf>,
     },
 }
 
@@ -219,6 +244,66 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Bench {
+            stage: BenchStage::Detect { truth, json, save },
+        } => {
+            let meta = urbanflow::truth::Truth::read(&truth)?.meta;
+            let opts = detect::DetectOptions::new(meta.m_per_px);
+            let mut bars = StageBars::default();
+            let t = urbanflow::truth::Truth::read(&truth)?;
+            let run = detect::detect_video(
+                &urbanflow::truth::TruthPaths::new(&truth).video(),
+                &opts,
+                &mut |stage, done, total| bars.update(stage, done, total),
+            )?;
+            bars.finish();
+            if let Some(dir) = save {
+                save_detections(&dir, &run)?;
+            }
+            let report = detect::bench::score(&t, &run, "classical");
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", detect::bench::format_table(&report));
+            }
+            Ok(())
+        }
+        Command::Detect {
+            video,
+            out,
+            m_per_px,
+            road_mask,
+        } => {
+            anyhow::ensure!(
+                m_per_px.is_finite() && m_per_px > 0.0,
+                "--m-per-px must be a positive number of metres per pixel, not {m_per_px}"
+            );
+            let mut opts = detect::DetectOptions::new(m_per_px);
+            opts.road_mask = road_mask;
+            let mut bars = StageBars::default();
+            let run = detect::detect_video(&video, &opts, &mut |stage, done, total| {
+                bars.update(stage, done, total)
+            })?;
+            bars.finish();
+            let dir = out
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(std::path::Path::new("."));
+            std::fs::create_dir_all(dir)?;
+            let tmp = out.with_extension("csv.tmp");
+            urbanflow::detection::write_csv(std::fs::File::create(&tmp)?, &run.detections)?;
+            std::fs::rename(&tmp, &out)?;
+            write_images(dir, &run)?;
+            println!(
+                "{} detections in {} frames in {:.1} s ({:.1} frames/s); wrote {}, background.png, road_mask.png",
+                run.detections.len(),
+                run.frames_detected,
+                run.times.total_s(),
+                run.stabilization.alignments.len() as f64 / run.times.total_s(),
+                out.display()
+            );
+            Ok(())
+        }
         Command::Doctor => {
             println!("opencv: {}", opencv::core::get_version_string()?);
             let backends = opencv::videoio::get_writer_backends()?;
@@ -234,6 +319,49 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// One progress bar per stage of a multi-stage run.
+#[derive(Default)]
+struct StageBars {
+    current: Option<(String, ProgressBar)>,
+}
+
+impl StageBars {
+    fn update(&mut self, stage: &str, done: u64, total: u64) {
+        if self.current.as_ref().is_none_or(|(s, _)| s != stage) {
+            self.finish();
+            self.current = progress_bar(stage).map(|b| (stage.to_string(), b));
+        }
+        if let Some((_, b)) = &self.current {
+            b.set_length(total.max(done));
+            b.set_position(done);
+        }
+    }
+
+    fn finish(&mut self) {
+        if let Some((_, b)) = self.current.take() {
+            b.finish_and_clear();
+        }
+    }
+}
+
+fn write_images(dir: &std::path::Path, run: &detect::VideoDetections) -> Result<()> {
+    use opencv::imgcodecs;
+    let params = opencv::core::Vector::<i32>::new();
+    let bg = run.background.to_mat()?;
+    imgcodecs::imwrite(dir.join("background.png"), &bg, &params)?;
+    imgcodecs::imwrite(dir.join("road_mask.png"), &run.road_mask, &params)?;
+    Ok(())
+}
+
+fn save_detections(dir: &std::path::Path, run: &detect::VideoDetections) -> Result<()> {
+    std::fs::create_dir_all(dir)?;
+    urbanflow::detection::write_csv(
+        std::fs::File::create(dir.join("detections.csv"))?,
+        &run.detections,
+    )?;
+    write_images(dir, run)
 }
 
 /// A progress bar on a terminal; nothing otherwise (logs carry the news there).

@@ -151,49 +151,83 @@ pub fn stabilize_video(
     video: &Path,
     method: Method,
     downsample: u32,
+    progress: impl FnMut(u64, u64),
+) -> Result<Stabilization> {
+    stabilize_video_sampled(video, method, downsample, 0, |_, _, _| Ok(()), progress)
+}
+
+/// Aligns every frame of `video` to its frame 0, handing about `samples` frames spread
+/// evenly over the video (BGR, full resolution, frame 0 first; none when 0) with their
+/// alignments to `on_sample`: the background model's samples come from the same
+/// decoding pass. Frames that could not be aligned are not handed over.
+pub fn stabilize_video_sampled(
+    video: &Path,
+    method: Method,
+    downsample: u32,
+    samples: usize,
+    mut on_sample: impl FnMut(u32, &opencv::core::Mat, &Alignment) -> Result<()>,
     mut progress: impl FnMut(u64, u64),
 ) -> Result<Stabilization> {
     let t0 = Instant::now();
     let mut source = FrameSource::open(video)?;
     let info = source.info;
-    let first = source.next_gray()?.ok_or_else(|| VideoError::Truncated {
+    let truncated_at_0 = || VideoError::Truncated {
         path: video.to_path_buf(),
         expected: info.frame_count,
         decoded: 0,
+    };
+    let first_bgr = source.next_bgr()?.ok_or_else(truncated_at_0)?;
+    let first = gray(&first_bgr).map_err(|e| VideoError::Decode {
+        path: video.to_path_buf(),
+        source: e,
     })?;
     let downsample = downsample.max(1);
     let mut aligner = Aligner::new(method, &first, downsample)?;
-    let (tx, rx) = std::sync::mpsc::sync_channel::<opencv::core::Mat>(8);
+    let stride = (samples > 0).then(|| (info.frame_count / samples as u64).max(1));
+    type Item = (opencv::core::Mat, Option<opencv::core::Mat>);
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Item>(8);
     let decoder = std::thread::spawn(move || -> Result<(), VideoError> {
-        while let Some(f) = source.next_gray()? {
-            // Down-sampling here keeps it off the aligner's thread.
-            let f = klt::working(&f, downsample).map_err(|e| VideoError::Decode {
-                path: source.path().to_path_buf(),
-                source: e,
-            })?;
-            if tx.send(f).is_err() {
+        let mut index = 0u64;
+        while let Some(bgr) = source.next_bgr()? {
+            index += 1;
+            // Grey conversion and down-sampling here keep them off the aligner's thread.
+            let f = gray(&bgr)
+                .and_then(|g| klt::working(&g, downsample))
+                .map_err(|e| VideoError::Decode {
+                    path: source.path().to_path_buf(),
+                    source: e,
+                })?;
+            let keep = stride.is_some_and(|k| index.is_multiple_of(k));
+            if tx.send((f, keep.then_some(bgr))).is_err() {
                 break;
             }
         }
         source.check_complete()
     });
-    let mut alignments = vec![Alignment {
+    let identity = Alignment {
         frame_from_ref: urbanflow::geometry::Homography::identity(),
         score: 1.0,
         inliers: 0,
         rms_px: 0.0,
         ok: true,
-    }];
+    };
+    if stride.is_some() {
+        on_sample(0, &first_bgr, &identity)?;
+    }
+    drop(first_bgr);
+    let mut alignments = vec![identity];
     let mut failed_frames = Vec::new();
-    for frame in rx {
+    for (frame, bgr) in rx {
         let a = aligner.align_working(&frame)?;
+        let index = alignments.len() as u32;
         if !a.ok {
-            let index = alignments.len() as u32;
             tracing::warn!(
                 frame = index,
                 "frame could not be aligned; flagged with score 0"
             );
             failed_frames.push(index);
+        } else if let Some(bgr) = bgr {
+            on_sample(index, &bgr, &a)?;
         }
         alignments.push(a);
         progress(alignments.len() as u64, info.frame_count);
@@ -208,6 +242,12 @@ pub fn stabilize_video(
         width: info.width,
         height: info.height,
     })
+}
+
+fn gray(bgr: &opencv::core::Mat) -> opencv::Result<opencv::core::Mat> {
+    let mut g = opencv::core::Mat::default();
+    opencv::imgproc::cvt_color(bgr, &mut g, opencv::imgproc::COLOR_BGR2GRAY, 0)?;
+    Ok(g)
 }
 
 /// Writes `frame,h11,…,h33,score` (frame_from_ref, as gt/homographies.csv); a failed

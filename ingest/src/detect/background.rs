@@ -1,0 +1,616 @@
+//! The empty-road background of a recording, in reference-frame pixels, from stabilized
+//! samples spread over the whole video.
+//!
+//! A per-pixel temporal median is the start: anything moving is gone from it. A vehicle
+//! that waits most of the recording at a red light is not, so every pixel also looks for
+//! a second stable value among the samples that disagree with the median (the road seen
+//! before the vehicle came or after it left). Where such second values form a region,
+//! the one that continues the surrounding background across the region's border is the
+//! road: a vehicle (or its shadow) breaks that continuity, the road does not.
+//!
+//! Samples are stored whole (BGR, `(0, 0, 0)` = outside the frame at that moment), so
+//! memory is `samples × width × height × 3` bytes: 60 samples of 1080p are 370 MB.
+
+use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
+use opencv::imgproc;
+use opencv::prelude::*;
+use urbanflow::geometry::{Homography, Vec2};
+
+/// Tuning of the background model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BackgroundConfig {
+    /// Frames sampled over the recording.
+    pub samples: usize,
+    /// A sample differs from a value when a channel differs by more than this, grey levels.
+    pub differ_levels: u8,
+    /// Three consecutive samples are a stable run when no channel spans more, levels.
+    pub stable_levels: u8,
+    /// A second state needs this many stable runs.
+    pub min_runs: usize,
+    /// The second-state mask is opened by a disk this wide, px.
+    pub ambiguity_open_px: i32,
+    /// The square over which the local road colour is averaged, px.
+    pub road_window_px: i32,
+}
+
+impl Default for BackgroundConfig {
+    fn default() -> Self {
+        BackgroundConfig {
+            samples: 60,
+            differ_levels: 20,
+            stable_levels: 15,
+            min_runs: 2,
+            ambiguity_open_px: 7,
+            road_window_px: 41,
+        }
+    }
+}
+
+/// Collects stabilized samples of a recording.
+pub struct BackgroundBuilder {
+    cfg: BackgroundConfig,
+    width: usize,
+    height: usize,
+    samples: Vec<Vec<u8>>,
+}
+
+/// What the builder made.
+pub struct Background {
+    /// The empty road, BGR, reference-frame pixels.
+    pub image: Vec<u8>,
+    pub width: usize,
+    pub height: usize,
+    /// Samples whose pixels went into it.
+    pub n_samples: usize,
+    /// Pixels where a waiting vehicle was in the median and the road was put back.
+    pub pixels_restored: usize,
+    /// Per pixel, the samples in which it differed from the background (a vehicle was there).
+    pub foreground_counts: Vec<u16>,
+    /// Per pixel, the samples in which it was inside the frame.
+    pub valid_counts: Vec<u16>,
+}
+
+impl BackgroundBuilder {
+    pub fn new(width: usize, height: usize, cfg: BackgroundConfig) -> Self {
+        BackgroundBuilder {
+            cfg,
+            width,
+            height,
+            samples: Vec::new(),
+        }
+    }
+
+    /// Every how many frames to sample a recording of `n_frames` frames.
+    pub fn stride(&self, n_frames: u64) -> u32 {
+        (n_frames / self.cfg.samples.max(1) as u64).max(1) as u32
+    }
+
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// Adds a frame (BGR, its own pixels) warped into the reference frame.
+    pub fn add(&mut self, frame_bgr: &Mat, ref_from_frame: &Homography) -> opencv::Result<()> {
+        let size = Size::new(self.width as i32, self.height as i32);
+        let warped = warp_to_reference(frame_bgr, ref_from_frame, size)?;
+        let valid = frame_footprint(frame_bgr.size()?, ref_from_frame, size, 2)?;
+        let mut buf = warped.data_bytes()?.to_vec();
+        let mask = valid.data_bytes()?;
+        for (px, &m) in buf.chunks_exact_mut(3).zip(mask) {
+            if m == 0 {
+                px.fill(0);
+            } else if px == [0, 0, 0] {
+                px[0] = 1; // a real black pixel is not "outside"
+            }
+        }
+        self.samples.push(buf);
+        Ok(())
+    }
+
+    /// Adds a sample already in the reference frame (BGR, `(0, 0, 0)` = no data).
+    pub fn add_reference_pixels(&mut self, bgr: Vec<u8>) {
+        assert_eq!(bgr.len(), self.width * self.height * 3);
+        self.samples.push(bgr);
+    }
+
+    pub fn build(mut self) -> opencv::Result<Background> {
+        let (w, h) = (self.width, self.height);
+        let first = median(&self.samples, w * h);
+        normalise_gains(&mut self.samples, &first);
+        let (mut image, alt) = stable_states(&self.samples, w * h, &self.cfg);
+        let ambiguous = open_mask(&alt, w, h, self.cfg.ambiguity_open_px)?;
+        let pixels_restored = restore(&mut image, &alt, &ambiguous, w, h, &self.cfg)?;
+        let (foreground_counts, valid_counts) =
+            counts(&self.samples, &image, self.cfg.differ_levels);
+        Ok(Background {
+            image,
+            width: w,
+            height: h,
+            n_samples: self.samples.len(),
+            pixels_restored,
+            foreground_counts,
+            valid_counts,
+        })
+    }
+}
+
+impl Background {
+    /// The image as an OpenCV BGR matrix.
+    pub fn to_mat(&self) -> opencv::Result<Mat> {
+        let m = Mat::from_slice(&self.image)?;
+        let m = m.reshape(3, self.height as i32)?;
+        m.try_clone()
+    }
+}
+
+/// `frame` warped into the reference frame (outside = black).
+pub fn warp_to_reference(
+    frame: &Mat,
+    ref_from_frame: &Homography,
+    size: Size,
+) -> opencv::Result<Mat> {
+    let mut out = Mat::default();
+    imgproc::warp_perspective(
+        frame,
+        &mut out,
+        &crate::cvmat::mat_from_homography(ref_from_frame)?,
+        size,
+        imgproc::INTER_LINEAR,
+        core::BORDER_CONSTANT,
+        Scalar::all(0.0),
+    )?;
+    Ok(out)
+}
+
+/// 255 where the frame's pixels land in the reference frame, `inset_px` inside its border.
+pub fn frame_footprint(
+    frame_size: Size,
+    ref_from_frame: &Homography,
+    size: Size,
+    inset_px: i32,
+) -> opencv::Result<Mat> {
+    let (fw, fh) = (frame_size.width as f64, frame_size.height as f64);
+    let i = inset_px as f64;
+    let corners = [
+        (i, i),
+        (fw - 1.0 - i, i),
+        (fw - 1.0 - i, fh - 1.0 - i),
+        (i, fh - 1.0 - i),
+    ];
+    let pts: Vector<Point> = corners
+        .iter()
+        .filter_map(|&(x, y)| ref_from_frame.apply(Vec2::new(x, y)))
+        .map(|p| Point::new(p.x.round() as i32, p.y.round() as i32))
+        .collect();
+    let mut mask = Mat::new_size_with_default(size, core::CV_8UC1, Scalar::all(0.0))?;
+    if pts.len() == 4 {
+        imgproc::fill_convex_poly(&mut mask, &pts, Scalar::all(255.0), imgproc::LINE_8, 0)?;
+    }
+    Ok(mask)
+}
+
+fn is_valid(px: &[u8]) -> bool {
+    px != [0, 0, 0]
+}
+
+fn differs(a: &[u8], b: &[u8], levels: u8) -> bool {
+    a.iter().zip(b).any(|(&x, &y)| x.abs_diff(y) > levels)
+}
+
+/// Runs `f(first_pixel, chunk_of_out)` over the pixels in two halves on two threads.
+fn par_pixels<T: Send>(out: &mut [T], per_px: usize, f: impl Fn(usize, &mut [T]) + Sync) {
+    let n_px = out.len() / per_px;
+    let half = n_px.div_ceil(2) * per_px;
+    let (a, b) = out.split_at_mut(half.min(out.len()));
+    std::thread::scope(|s| {
+        s.spawn(|| f(0, a));
+        f(half / per_px, b);
+    });
+}
+
+/// Per-pixel, per-channel median of the valid samples (black where none is valid).
+fn median(samples: &[Vec<u8>], n_px: usize) -> Vec<u8> {
+    let mut out = vec![0u8; n_px * 3];
+    par_pixels(&mut out, 3, |p0, chunk| {
+        let mut vals: [Vec<u8>; 3] = Default::default();
+        for (i, px) in chunk.chunks_exact_mut(3).enumerate() {
+            let p = (p0 + i) * 3;
+            for v in &mut vals {
+                v.clear();
+            }
+            for s in samples {
+                let q = &s[p..p + 3];
+                if is_valid(q) {
+                    for c in 0..3 {
+                        vals[c].push(q[c]);
+                    }
+                }
+            }
+            if vals[0].is_empty() {
+                continue;
+            }
+            for c in 0..3 {
+                let m = vals[c].len() / 2;
+                px[c] = *vals[c].select_nth_unstable(m).1;
+            }
+            if px == [0, 0, 0] {
+                px[0] = 1;
+            }
+        }
+    });
+    out
+}
+
+/// Scales each sample so that its typical ratio to `reference` is 1 (the drone's
+/// exposure drifts), from a sparse grid of pixels.
+fn normalise_gains(samples: &mut [Vec<u8>], reference: &[u8]) {
+    for s in samples.iter_mut() {
+        let mut ratios: Vec<f32> = s
+            .chunks_exact(3)
+            .zip(reference.chunks_exact(3))
+            .step_by(37)
+            .filter(|(a, b)| is_valid(a) && is_valid(b))
+            .filter_map(|(a, b)| {
+                let (sa, sb) = (lum(a), lum(b));
+                (sb > 40.0 && sa > 0.0).then(|| sa / sb)
+            })
+            .collect();
+        if ratios.len() < 50 {
+            continue;
+        }
+        let m = ratios.len() / 2;
+        let gain = *ratios.select_nth_unstable_by(m, f32::total_cmp).1;
+        if (gain - 1.0).abs() < 0.005 {
+            continue;
+        }
+        let lut: Vec<u8> = (0..256)
+            .map(|v| ((v as f32 / gain).round().clamp(1.0, 255.0)) as u8)
+            .collect();
+        for px in s.chunks_exact_mut(3) {
+            if is_valid(px) {
+                for c in px {
+                    *c = lut[*c as usize];
+                }
+            }
+        }
+    }
+}
+
+fn lum(px: &[u8]) -> f32 {
+    px[0] as f32 + px[1] as f32 + px[2] as f32
+}
+
+/// Per pixel, its stable states: means of runs of three consecutive samples that agree
+/// (a vehicle driving by never makes one; the road does, and so does a vehicle waiting).
+/// The main state is the median of the stable runs that agree with their median (the
+/// plain median where no run is stable); a second state is the median of the other
+/// stable runs when there are `min_runs` of them. Returns the main states (BGR) and the
+/// second ones (BGR + a fourth byte, 1 where there is one).
+fn stable_states(samples: &[Vec<u8>], n_px: usize, cfg: &BackgroundConfig) -> (Vec<u8>, Vec<u8>) {
+    let mut main = vec![0u8; n_px * 3];
+    let mut second = vec![0u8; n_px * 4];
+    let stable = cfg.stable_levels;
+    let near = cfg.differ_levels;
+    // Both halves of the image in parallel; each thread owns its slices of both outputs.
+    let half = n_px.div_ceil(2);
+    let (m_a, m_b) = main.split_at_mut(half * 3);
+    let (s_a, s_b) = second.split_at_mut(half * 4);
+    let work = |p0: usize, main: &mut [u8], second: &mut [u8]| {
+        let mut vals: Vec<[u8; 3]> = Vec::with_capacity(samples.len());
+        let mut runs: Vec<[u8; 3]> = Vec::with_capacity(samples.len());
+        let mut chan: Vec<u8> = Vec::with_capacity(samples.len());
+        for (i, (out, alt)) in main
+            .chunks_exact_mut(3)
+            .zip(second.chunks_exact_mut(4))
+            .enumerate()
+        {
+            let p = (p0 + i) * 3;
+            vals.clear();
+            vals.extend(
+                samples
+                    .iter()
+                    .map(|s| [s[p], s[p + 1], s[p + 2]])
+                    .filter(|q| is_valid(q)),
+            );
+            if vals.is_empty() {
+                continue;
+            }
+            runs.clear();
+            for t in vals.windows(3) {
+                let ok = (0..3).all(|c| {
+                    let (lo, hi) = (
+                        t[0][c].min(t[1][c]).min(t[2][c]),
+                        t[0][c].max(t[1][c]).max(t[2][c]),
+                    );
+                    hi - lo <= stable
+                });
+                if ok {
+                    runs.push([0, 1, 2].map(|c| {
+                        ((t[0][c] as u16 + t[1][c] as u16 + t[2][c] as u16 + 1) / 3) as u8
+                    }));
+                }
+            }
+            let source: &[[u8; 3]] = if runs.is_empty() { &vals } else { &runs };
+            let m = channel_median(source, &mut chan);
+            out.copy_from_slice(&m);
+            if out == [0, 0, 0] {
+                out[0] = 1;
+            }
+            if runs.len() < cfg.min_runs {
+                continue;
+            }
+            runs.retain(|r| differs(r, &m, near));
+            if runs.len() < cfg.min_runs {
+                continue;
+            }
+            let m2 = channel_median(&runs, &mut chan);
+            alt[..3].copy_from_slice(&m2);
+            if alt[..3] == [0, 0, 0] {
+                alt[0] = 1;
+            }
+            alt[3] = 1;
+        }
+    };
+    std::thread::scope(|sc| {
+        sc.spawn(|| work(0, m_a, s_a));
+        work(half, m_b, s_b);
+    });
+    (main, second)
+}
+
+fn channel_median(values: &[[u8; 3]], scratch: &mut Vec<u8>) -> [u8; 3] {
+    [0, 1, 2].map(|c| {
+        scratch.clear();
+        scratch.extend(values.iter().map(|v| v[c]));
+        let m = scratch.len() / 2;
+        *scratch.select_nth_unstable(m).1
+    })
+}
+
+/// 255 where a pixel has a second state, opened by a disk of `d` px: what is left are
+/// the areas a vehicle waited on, not the edges of lane markings that the drone's
+/// sub-pixel jitter makes flicker.
+fn open_mask(second: &[u8], w: usize, h: usize, d: i32) -> opencv::Result<Vec<u8>> {
+    let m: Vec<u8> = second.chunks_exact(4).map(|a| a[3] * 255).collect();
+    let m = Mat::from_slice(&m)?.reshape(1, h as i32)?.try_clone()?;
+    let k = imgproc::get_structuring_element(
+        imgproc::MORPH_ELLIPSE,
+        Size::new(d, d),
+        Point::new(-1, -1),
+    )?;
+    let mut out = Mat::default();
+    imgproc::morphology_ex(
+        &m,
+        &mut out,
+        imgproc::MORPH_OPEN,
+        &k,
+        Point::new(-1, -1),
+        1,
+        core::BORDER_CONSTANT,
+        Scalar::all(0.0),
+    )?;
+    debug_assert_eq!(out.total(), w * h);
+    Ok(out.data_bytes()?.to_vec())
+}
+
+/// Chooses, where a pixel has two states, the second one when it is clearly closer to
+/// the local road colour (the mean of the unambiguous pixels around). A waiting vehicle
+/// or its shadow is not the colour of the road around it; the road is. Returns the pixels
+/// given their second state.
+fn restore(
+    image: &mut [u8],
+    second: &[u8],
+    ambiguous: &[u8],
+    w: usize,
+    h: usize,
+    cfg: &BackgroundConfig,
+) -> opencv::Result<usize> {
+    let local = local_mean(image, ambiguous, w, h, cfg.road_window_px)?;
+    let margin = cfg.differ_levels as f32 / 2.0;
+    let mut restored = 0;
+    for p in 0..w * h {
+        if ambiguous[p] == 0 || second[p * 4 + 3] == 0 {
+            continue;
+        }
+        let r = &local[p * 3..p * 3 + 3];
+        if r[0] < 0.0 {
+            continue;
+        }
+        let dist = |v: &[u8]| -> f32 {
+            v.iter()
+                .zip(r)
+                .map(|(&x, &y)| (x as f32 - y).abs())
+                .fold(0.0, f32::max)
+        };
+        let alt = &second[p * 4..p * 4 + 3];
+        if dist(alt) < dist(&image[p * 3..p * 3 + 3]) - margin {
+            image[p * 3..p * 3 + 3].copy_from_slice(alt);
+            restored += 1;
+        }
+    }
+    Ok(restored)
+}
+
+/// The mean colour of the pixels without a second value in a `window` square around each
+/// pixel (normalised box filter); -1 where there is none.
+fn local_mean(
+    image: &[u8],
+    has_alt: &[u8],
+    w: usize,
+    h: usize,
+    window: i32,
+) -> opencv::Result<Vec<f32>> {
+    let mut weighted = vec![0f32; w * h * 3];
+    let mut weight = vec![0f32; w * h];
+    for p in 0..w * h {
+        let px = &image[p * 3..p * 3 + 3];
+        if has_alt[p] == 0 && is_valid(px) {
+            weight[p] = 1.0;
+            for c in 0..3 {
+                weighted[p * 3 + c] = px[c] as f32;
+            }
+        }
+    }
+    let blur = |v: &[f32], ch: i32| -> opencv::Result<Vec<f32>> {
+        let m = Mat::from_slice(v)?.reshape(ch, h as i32)?.try_clone()?;
+        let mut out = Mat::default();
+        imgproc::box_filter(
+            &m,
+            &mut out,
+            -1,
+            Size::new(window, window),
+            Point::new(-1, -1),
+            false,
+            core::BORDER_CONSTANT,
+        )?;
+        Ok(out
+            .data_bytes()?
+            .chunks_exact(4)
+            .map(|b| f32::from_ne_bytes([b[0], b[1], b[2], b[3]]))
+            .collect())
+    };
+    let sum = blur(&weighted, 3)?;
+    let n = blur(&weight, 1)?;
+    let mut out = vec![-1f32; w * h * 3];
+    for p in 0..w * h {
+        if n[p] > 0.5 {
+            for c in 0..3 {
+                out[p * 3 + c] = sum[p * 3 + c] / n[p];
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Per pixel: samples differing from the background, and valid samples.
+fn counts(samples: &[Vec<u8>], image: &[u8], levels: u8) -> (Vec<u16>, Vec<u16>) {
+    let n_px = image.len() / 3;
+    let (mut fg, mut valid) = (vec![0u16; n_px], vec![0u16; n_px]);
+    for s in samples {
+        for (i, (q, b)) in s.chunks_exact(3).zip(image.chunks_exact(3)).enumerate() {
+            if is_valid(q) {
+                valid[i] += 1;
+                if differs(q, b, levels) {
+                    fg[i] += 1;
+                }
+            }
+        }
+    }
+    (fg, valid)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use urbanflow::rng::SimRng;
+
+    const W: usize = 60;
+    const H: usize = 40;
+
+    /// A textured grey road, with a lane line.
+    fn road(rng: &mut SimRng) -> Vec<u8> {
+        let mut img = vec![0u8; W * H * 3];
+        for y in 0..H {
+            for x in 0..W {
+                let v = if y == 20 {
+                    220.0
+                } else {
+                    88.0 + rng.gauss(0.0, 3.0)
+                };
+                img[(y * W + x) * 3..(y * W + x) * 3 + 3].fill(v.clamp(1.0, 255.0) as u8);
+            }
+        }
+        img
+    }
+
+    fn paint(img: &mut [u8], x0: usize, y0: usize, x1: usize, y1: usize, c: [u8; 3]) {
+        for y in y0..y1 {
+            for x in x0..x1 {
+                img[(y * W + x) * 3..(y * W + x) * 3 + 3].copy_from_slice(&c);
+            }
+        }
+    }
+
+    fn noisy(img: &[u8], rng: &mut SimRng, gain: f64) -> Vec<u8> {
+        img.iter()
+            .map(|&v| match v {
+                0 => 0, // outside the frame stays outside
+                _ => (v as f64 * gain + rng.gauss(0.0, 2.0)).clamp(1.0, 255.0) as u8,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_vehicle_waiting_most_of_the_recording_is_not_background() {
+        let mut rng = SimRng::new(5);
+        let empty = road(&mut rng);
+        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
+        for k in 0..40 {
+            let mut f = empty.clone();
+            // Waits over the lane line for 32 of 40 samples (80%).
+            if k >= 8 {
+                paint(&mut f, 10, 15, 30, 25, [200, 40, 40]);
+                paint(&mut f, 12, 25, 32, 27, [44, 44, 45]); // its shadow
+            }
+            // A vehicle driving through.
+            let x = (k * 3) % (W - 8);
+            paint(&mut f, x, 2, x + 8, 7, [30, 200, 220]);
+            let gain = 1.0 + 0.05 * ((k as f64) * 0.7).sin();
+            b.add_reference_pixels(noisy(&f, &mut rng, gain));
+        }
+        let bg = b.build().unwrap();
+        assert!(bg.pixels_restored >= 200, "{}", bg.pixels_restored);
+        let wrong = (0..W * H)
+            .filter(|&p| differs(&bg.image[p * 3..p * 3 + 3], &empty[p * 3..p * 3 + 3], 12))
+            .count();
+        // The opening that keeps lane-marking edges out trims corners and overhangs of
+        // what the vehicle covered (240 px with its shadow); its body is road again.
+        assert!(wrong < 60, "{wrong} px of the background are not road");
+        for y in (18..23).filter(|&y| y != 20) {
+            // (the lane line under it keeps the vehicle's colour: neither is road-coloured)
+            for x in 13..27 {
+                let p = y * W + x;
+                assert!(!differs(
+                    &bg.image[p * 3..p * 3 + 3],
+                    &empty[p * 3..p * 3 + 3],
+                    12
+                ));
+            }
+        }
+        // The waiting vehicle counts as foreground in the samples where it was there.
+        let p = 18 * W + 20;
+        assert_eq!(bg.valid_counts[p], 40);
+        assert!(bg.foreground_counts[p] >= 30, "{}", bg.foreground_counts[p]);
+    }
+
+    #[test]
+    fn a_vehicle_there_now_and_then_stays_out_of_the_background() {
+        let mut rng = SimRng::new(6);
+        let empty = road(&mut rng);
+        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
+        for k in 0..30 {
+            let mut f = empty.clone();
+            if k % 4 == 0 {
+                paint(&mut f, 10, 5, 30, 12, [230, 230, 232]); // 25% of the time
+            }
+            // Part of the frame is outside in some samples.
+            if k % 3 == 0 {
+                paint(&mut f, 50, 0, W, H, [0, 0, 0]);
+            }
+            b.add_reference_pixels(noisy(&f, &mut rng, 1.0));
+        }
+        let bg = b.build().unwrap();
+        assert!(bg.pixels_restored < 10, "{}", bg.pixels_restored);
+        let p = 8 * W + 20;
+        assert!(!differs(
+            &bg.image[p * 3..p * 3 + 3],
+            &empty[p * 3..p * 3 + 3],
+            12
+        ));
+        assert_eq!(bg.valid_counts[55], 20);
+    }
+}

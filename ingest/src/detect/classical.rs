@@ -1,0 +1,466 @@
+//! The classical detector, the embedded default (no model file): each stabilized frame
+//! against the recording's empty-road background; foreground where a channel differs,
+//! minus shadows (the road darkened evenly in all channels); morphology; one oriented box
+//! per blob (its minimum-area rectangle), split at necks when queued vehicles touch, and
+//! completed to the class's typical length when cut by the frame's border.
+//!
+//! Works in reference-frame pixels; the scale (`m_per_px`) turns sizes into classes.
+
+use super::background::{Background, frame_footprint, warp_to_reference};
+use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
+use opencv::imgproc;
+use opencv::prelude::*;
+use urbanflow::detection::{Detection, class_from_size, fold_axis, typical_size_m};
+use urbanflow::geometry::{Homography, Vec2, unit};
+use urbanflow::types::VehicleClass;
+
+/// Tuning of the classical detector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClassicalConfig {
+    /// Metres per reference-frame pixel.
+    pub m_per_px: f64,
+    /// Foreground when a channel differs from the background by more, grey levels.
+    pub fg_levels: u8,
+    /// Shadow: the road darkened to this ratio of the background (mean of the channels)...
+    pub shadow_ratio: (f32, f32),
+    /// ...with the channels' ratios this close together (shadows keep the road's hue;
+    /// the codec's chroma sub-sampling blurs hue at edges, hence the slack).
+    pub shadow_spread: f32,
+    /// The optics' and codec's blur widen a blob by this much on each side of the
+    /// vehicle, px; boxes are shrunk by it.
+    pub edge_spread_px: f64,
+    /// Blobs smaller than this are noise, m².
+    pub min_area_m2: f64,
+    /// A blob narrower than a truck and longer than this is split at its necks, m.
+    pub split_length_m: f64,
+}
+
+impl ClassicalConfig {
+    pub fn new(m_per_px: f64) -> Self {
+        ClassicalConfig {
+            m_per_px,
+            fg_levels: 20,
+            shadow_ratio: (0.38, 0.64),
+            shadow_spread: 0.12,
+            edge_spread_px: 1.2,
+            min_area_m2: 1.2,
+            split_length_m: 6.6,
+        }
+    }
+}
+
+/// Detects vehicles in stabilized frames of one recording.
+pub struct ClassicalDetector {
+    cfg: ClassicalConfig,
+    background: Vec<u8>,
+    size: Size,
+    /// 255 on the road (detections elsewhere are dropped).
+    road: Option<Vec<u8>>,
+    open_kernel: Mat,
+    close_kernel: Mat,
+}
+
+/// A blob's box before classification.
+struct BlobBox {
+    center: Vec2,
+    axis: f64,
+    length: f64,
+    width: f64,
+    fill: f64,
+}
+
+impl ClassicalDetector {
+    pub fn new(
+        background: &Background,
+        road_mask: Option<&Mat>,
+        cfg: ClassicalConfig,
+    ) -> opencv::Result<Self> {
+        let size = Size::new(background.width as i32, background.height as i32);
+        let road = match road_mask {
+            Some(m) => Some(m.data_bytes()?.to_vec()),
+            None => None,
+        };
+        Ok(ClassicalDetector {
+            cfg,
+            background: background.image.clone(),
+            size,
+            road,
+            open_kernel: imgproc::get_structuring_element(
+                imgproc::MORPH_RECT,
+                Size::new(3, 3),
+                Point::new(-1, -1),
+            )?,
+            close_kernel: imgproc::get_structuring_element(
+                imgproc::MORPH_ELLIPSE,
+                Size::new(9, 9),
+                Point::new(-1, -1),
+            )?,
+        })
+    }
+
+    /// The vehicles of one frame (BGR, its own pixels) registered by `ref_from_frame`.
+    pub fn detect(
+        &self,
+        frame_index: u32,
+        frame_bgr: &Mat,
+        ref_from_frame: &Homography,
+    ) -> opencv::Result<Vec<Detection>> {
+        let warped = warp_to_reference(frame_bgr, ref_from_frame, self.size)?;
+        let valid = frame_footprint(frame_bgr.size()?, ref_from_frame, self.size, 1)?;
+        let mask = self.foreground(&warped, &valid)?;
+        self.boxes(frame_index, &mask, &valid)
+    }
+
+    /// The foreground mask (255 = vehicle) of a warped frame.
+    pub fn foreground(&self, warped: &Mat, valid: &Mat) -> opencv::Result<Mat> {
+        let w = warped.data_bytes()?;
+        let v = valid.data_bytes()?;
+        let gain = frame_gain(w, &self.background, v);
+        let mut fg = vec![0u8; v.len()];
+        let cfg = &self.cfg;
+        let bg = &self.background;
+        let road = self.road.as_deref();
+        let n = v.len();
+        let half = n.div_ceil(2);
+        let (a, b) = fg.split_at_mut(half);
+        let classify = |p0: usize, out: &mut [u8]| {
+            for (i, o) in out.iter_mut().enumerate() {
+                let p = p0 + i;
+                if v[p] == 0 || road.is_some_and(|r| r[p] == 0) {
+                    continue;
+                }
+                let (px, bp) = (&w[p * 3..p * 3 + 3], &bg[p * 3..p * 3 + 3]);
+                let mut diff = 0.0f32;
+                let (mut rmin, mut rmax, mut rsum) = (f32::MAX, f32::MIN, 0.0f32);
+                for c in 0..3 {
+                    let b = (bp[c] as f32 * gain).max(1.0);
+                    let x = px[c] as f32;
+                    diff = diff.max((x - b).abs());
+                    let r = x / b;
+                    rmin = rmin.min(r);
+                    rmax = rmax.max(r);
+                    rsum += r;
+                }
+                if diff <= cfg.fg_levels as f32 {
+                    continue;
+                }
+                let r = rsum / 3.0;
+                let shadow = r >= cfg.shadow_ratio.0
+                    && r <= cfg.shadow_ratio.1
+                    && rmax - rmin <= cfg.shadow_spread;
+                if !shadow {
+                    *o = 255;
+                }
+            }
+        };
+        std::thread::scope(|s| {
+            s.spawn(|| classify(0, a));
+            classify(half, b);
+        });
+        let raw = Mat::from_slice(&fg)?
+            .reshape(1, self.size.height)?
+            .try_clone()?;
+        let mut opened = Mat::default();
+        imgproc::morphology_ex(
+            &raw,
+            &mut opened,
+            imgproc::MORPH_OPEN,
+            &self.open_kernel,
+            Point::new(-1, -1),
+            1,
+            core::BORDER_CONSTANT,
+            Scalar::all(0.0),
+        )?;
+        let mut closed = Mat::default();
+        imgproc::morphology_ex(
+            &opened,
+            &mut closed,
+            imgproc::MORPH_CLOSE,
+            &self.close_kernel,
+            Point::new(-1, -1),
+            1,
+            core::BORDER_CONSTANT,
+            Scalar::all(0.0),
+        )?;
+        Ok(closed)
+    }
+
+    /// Oriented boxes of the blobs of a foreground mask.
+    pub fn boxes(&self, frame: u32, mask: &Mat, valid: &Mat) -> opencv::Result<Vec<Detection>> {
+        let mut contours = Vector::<Vector<Point>>::new();
+        imgproc::find_contours(
+            mask,
+            &mut contours,
+            imgproc::RETR_EXTERNAL,
+            imgproc::CHAIN_APPROX_NONE,
+            Point::new(0, 0),
+        )?;
+        let k = self.cfg.m_per_px;
+        let min_area_px = self.cfg.min_area_m2 / (k * k);
+        let mut out = Vec::new();
+        for contour in contours.iter() {
+            let area = imgproc::contour_area(&contour, false)?;
+            if area < min_area_px {
+                continue;
+            }
+            let pieces = self.split(&contour, mask)?;
+            for mut piece in pieces {
+                let shrink = 2.0 * self.cfg.edge_spread_px;
+                piece.0.length = (piece.0.length - shrink).max(1.0);
+                piece.0.width = (piece.0.width - shrink).max(1.0);
+                let truncated = touches_border(&piece.1, valid)?;
+                if let Some(d) = self.detection(frame, piece.0, &piece.1, truncated) {
+                    out.push(d);
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    fn detection(
+        &self,
+        frame: u32,
+        mut b: BlobBox,
+        border_points: &[Vec2],
+        truncated: bool,
+    ) -> Option<Detection> {
+        let k = self.cfg.m_per_px;
+        let (l_m, w_m) = (b.length * k, b.width * k);
+        let mut class = class_from_size(l_m, w_m);
+        if truncated {
+            // The visible part only: the width tells big from small, the length is
+            // completed away from the border to the class's typical one.
+            class = if w_m >= 2.3 {
+                if l_m > 9.5 {
+                    VehicleClass::Bus
+                } else {
+                    VehicleClass::Truck
+                }
+            } else if l_m > 5.2 {
+                VehicleClass::Van
+            } else {
+                VehicleClass::Car
+            };
+            let typical = typical_size_m(class).0 / k;
+            if b.length < typical {
+                let dir = unit(b.axis);
+                let side: f64 = border_points
+                    .iter()
+                    .map(|p| (p - b.center).dot(&dir))
+                    .sum::<f64>();
+                let away = if side > 0.0 { -1.0 } else { 1.0 };
+                b.center += dir * (away * (typical - b.length) / 2.0);
+                b.length = typical;
+            }
+        }
+        if let Some(road) = &self.road {
+            let (x, y) = (b.center.x.round() as i64, b.center.y.round() as i64);
+            let (w, h) = (self.size.width as i64, self.size.height as i64);
+            if x < 0 || y < 0 || x >= w || y >= h || road[(y * w + x) as usize] == 0 {
+                return None;
+            }
+        }
+        Some(Detection {
+            frame,
+            x_ref_px: b.center.x,
+            y_ref_px: b.center.y,
+            axis_ref_rad: fold_axis(b.axis),
+            length_px: b.length,
+            width_px: b.width,
+            score: b.fill.clamp(0.0, 1.0) as f32,
+            class,
+            truncated,
+            axis_aligned: false,
+        })
+    }
+
+    /// The blob as one box, or several when it is too long for its width and narrows
+    /// between vehicles (a queue whose gaps closed up); with each piece's border points.
+    fn split(
+        &self,
+        contour: &Vector<Point>,
+        mask: &Mat,
+    ) -> opencv::Result<Vec<(BlobBox, Vec<Vec2>)>> {
+        let whole = blob_box(contour)?;
+        let pts: Vec<Vec2> = contour
+            .iter()
+            .map(|p| Vec2::new(p.x as f64, p.y as f64))
+            .collect();
+        let k = self.cfg.m_per_px;
+        let too_long = (whole.width * k < 2.25 && whole.length * k > self.cfg.split_length_m)
+            || whole.length * k > 13.5;
+        if !too_long {
+            return Ok(vec![(whole, pts)]);
+        }
+        // Width profile along the axis from the blob's pixels.
+        let rect = imgproc::bounding_rect(contour)?;
+        let mut blob = Mat::new_size_with_default(rect.size(), core::CV_8UC1, Scalar::all(0.0))?;
+        let mut one = Vector::<Vector<Point>>::new();
+        one.push(contour.clone());
+        imgproc::draw_contours(
+            &mut blob,
+            &one,
+            0,
+            Scalar::all(255.0),
+            -1,
+            imgproc::LINE_8,
+            &core::no_array(),
+            i32::MAX,
+            Point::new(-rect.x, -rect.y),
+        )?;
+        let mut and = Mat::default();
+        core::bitwise_and(&blob, &Mat::roi(mask, rect)?, &mut and, &core::no_array())?;
+        let dir = unit(whole.axis);
+        let half = whole.length / 2.0;
+        let n_bins = whole.length.ceil() as usize + 1;
+        let mut profile = vec![0u32; n_bins];
+        let mut pixels: Vec<Vec2> = Vec::new();
+        for y in 0..rect.height {
+            let row = and.at_row::<u8>(y)?;
+            for (x, &v) in row.iter().enumerate() {
+                if v == 0 {
+                    continue;
+                }
+                let p = Vec2::new((rect.x + x as i32) as f64, (rect.y + y) as f64);
+                let t = ((p - whole.center).dot(&dir) + half).clamp(0.0, n_bins as f64 - 1.0);
+                profile[t as usize] += 1;
+                pixels.push(p);
+            }
+        }
+        let cuts = necks(&profile, (2.8 / k) as usize);
+        if cuts.is_empty() {
+            return Ok(vec![(whole, pts)]);
+        }
+        let mut bounds = vec![f64::MIN];
+        bounds.extend(cuts.iter().map(|&c| c as f64 - half));
+        bounds.push(f64::MAX);
+        let mut out = Vec::new();
+        for w in bounds.windows(2) {
+            let part: Vector<Point> = pixels
+                .iter()
+                .filter(|p| {
+                    let t = (*p - whole.center).dot(&dir);
+                    t >= w[0] && t < w[1]
+                })
+                .map(|p| Point::new(p.x as i32, p.y as i32))
+                .collect();
+            let min_px = (self.cfg.min_area_m2 / (k * k)) as usize;
+            if part.len() < min_px.max(5) {
+                continue;
+            }
+            let b = blob_box(&part)?;
+            let border: Vec<Vec2> = pts
+                .iter()
+                .filter(|p| {
+                    let t = (*p - whole.center).dot(&dir);
+                    t >= w[0] && t < w[1]
+                })
+                .copied()
+                .collect();
+            out.push((b, border));
+        }
+        Ok(out)
+    }
+}
+
+/// The minimum-area rectangle of a set of pixel centres, grown by one pixel (half a
+/// pixel on each side: the centres lie inside the blob's edge).
+fn blob_box(points: &Vector<Point>) -> opencv::Result<BlobBox> {
+    let r = imgproc::min_area_rect(points)?;
+    let (sw, sh) = (r.size.width as f64 + 1.0, r.size.height as f64 + 1.0);
+    let a = (r.angle as f64).to_radians();
+    let (length, width, axis) = if sw >= sh {
+        (sw, sh, a)
+    } else {
+        (sh, sw, a + std::f64::consts::FRAC_PI_2)
+    };
+    let area = imgproc::contour_area(points, false)?.max(points.len() as f64);
+    Ok(BlobBox {
+        center: Vec2::new(r.center.x as f64, r.center.y as f64),
+        axis,
+        length,
+        width,
+        fill: (area / (length * width)).min(1.0),
+    })
+}
+
+/// Where a width profile narrows to a neck between two vehicles: bins whose width is
+/// under 55% of the smaller of the widest parts on either side, at least `min_piece`
+/// bins from either end and from each other.
+fn necks(profile: &[u32], min_piece: usize) -> Vec<usize> {
+    let n = profile.len();
+    if n < 2 * min_piece + 1 {
+        return Vec::new();
+    }
+    let mut cuts = Vec::new();
+    let mut last = 0usize;
+    let mut i = min_piece;
+    while i + min_piece < n {
+        let left = *profile[last..i].iter().max().unwrap_or(&0);
+        let right = *profile[i + 1..].iter().max().unwrap_or(&0);
+        let v = profile[i];
+        // The local minimum of a small window, to cut at the narrowest point.
+        let window = &profile[i.saturating_sub(3)..(i + 4).min(n)];
+        let is_min = window.iter().all(|&w| w >= v);
+        if is_min && (v as f64) < 0.55 * left.min(right) as f64 && i - last >= min_piece {
+            cuts.push(i);
+            last = i;
+            i += min_piece;
+            continue;
+        }
+        i += 1;
+    }
+    cuts
+}
+
+/// Whether a blob reaches the edge of what the frame shows.
+fn touches_border(points: &[Vec2], valid: &Mat) -> opencv::Result<bool> {
+    let (w, h) = (valid.cols(), valid.rows());
+    for p in points {
+        let (x, y) = (p.x as i32, p.y as i32);
+        for (dx, dy) in [(-2, 0), (2, 0), (0, -2), (0, 2)] {
+            let (nx, ny) = (x + dx, y + dy);
+            if nx < 0 || ny < 0 || nx >= w || ny >= h || *valid.at_2d::<u8>(ny, nx)? == 0 {
+                return Ok(true);
+            }
+        }
+    }
+    Ok(false)
+}
+
+/// The frame's exposure relative to the background: the median luminance ratio over a
+/// sparse grid of pixels (vehicles are a minority of them).
+fn frame_gain(warped: &[u8], background: &[u8], valid: &[u8]) -> f32 {
+    let mut ratios: Vec<f32> = (0..valid.len())
+        .step_by(29)
+        .filter(|&p| valid[p] != 0)
+        .filter_map(|p| {
+            let s = |img: &[u8]| img[p * 3..p * 3 + 3].iter().map(|&v| v as f32).sum::<f32>();
+            let (a, b) = (s(warped), s(background));
+            (b > 40.0 && a > 0.0).then(|| a / b)
+        })
+        .collect();
+    if ratios.len() < 50 {
+        return 1.0;
+    }
+    let m = ratios.len() / 2;
+    *ratios.select_nth_unstable_by(m, f32::total_cmp).1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn necks_split_two_touching_blobs() {
+        // Two vehicles 46 bins long, 18 wide, joined by a 4-wide bridge.
+        let mut p = vec![18u32; 46];
+        p.extend([4, 4, 4]);
+        p.extend(vec![18u32; 46]);
+        let cuts = necks(&p, 28);
+        assert_eq!(cuts.len(), 1);
+        assert!((46..49).contains(&cuts[0]), "{cuts:?}");
+        // One long bus has no neck.
+        assert!(necks(&[25u32; 120], 28).is_empty());
+    }
+}

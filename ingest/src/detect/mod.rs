@@ -1,0 +1,163 @@
+//! Vehicle detection: every vehicle in every frame as an oriented box in reference-frame
+//! pixels.
+//!
+//! - [`background`]: the empty-road background from stabilized samples.
+//! - [`classical`]: the default detector, foreground blobs against that background.
+//! - [`road`]: the road mask that drops what is found off the road.
+//! - [`bench`]: precision, recall and IoU against a synthetic recording's truth.
+//!
+//! [`detect_video`] runs it all on a video in two decoding passes: stabilization (which
+//! also samples the background), then detection on every aligned frame.
+
+pub mod background;
+pub mod bench;
+pub mod classical;
+pub mod road;
+
+use crate::stabilize::{self, Method, Stabilization};
+use crate::video::{FrameSource, VideoError};
+use anyhow::{Context, Result};
+use background::{Background, BackgroundBuilder, BackgroundConfig};
+use classical::{ClassicalConfig, ClassicalDetector};
+use opencv::core::Mat;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use urbanflow::detection::Detection;
+
+/// How to detect the vehicles of a video.
+#[derive(Debug, Clone)]
+pub struct DetectOptions {
+    pub method: Method,
+    pub downsample: u32,
+    pub background: BackgroundConfig,
+    pub classical: ClassicalConfig,
+    /// A road mask image (reference-frame pixels); from the traffic's motion when absent.
+    pub road_mask: Option<PathBuf>,
+}
+
+impl DetectOptions {
+    pub fn new(m_per_px: f64) -> Self {
+        DetectOptions {
+            method: Method::Klt,
+            downsample: stabilize::DEFAULT_DOWNSAMPLE,
+            background: BackgroundConfig::default(),
+            classical: ClassicalConfig::new(m_per_px),
+            road_mask: None,
+        }
+    }
+}
+
+/// Wall time of each stage, s.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    /// Decoding and aligning every frame, with the background's samples.
+    pub stabilize_s: f64,
+    pub background_s: f64,
+    /// Decoding again and detecting in every aligned frame.
+    pub detect_s: f64,
+}
+
+impl StageTimes {
+    pub fn total_s(&self) -> f64 {
+        self.stabilize_s + self.background_s + self.detect_s
+    }
+}
+
+/// What detection on a video produced.
+pub struct VideoDetections {
+    pub detections: Vec<Detection>,
+    pub stabilization: Stabilization,
+    pub background: Background,
+    /// 255 on the road, reference-frame pixels.
+    pub road_mask: Mat,
+    /// Frames detection ran on (the aligned ones).
+    pub frames_detected: u64,
+    pub times: StageTimes,
+}
+
+/// Progress of a long stage: (stage name, done, total).
+pub type Progress<'a> = &'a mut dyn FnMut(&str, u64, u64);
+
+/// Stabilizes `video`, builds its background and road mask, and detects the vehicles of
+/// every aligned frame.
+pub fn detect_video(
+    video: &Path,
+    opts: &DetectOptions,
+    progress: Progress,
+) -> Result<VideoDetections> {
+    let t0 = Instant::now();
+    let info = FrameSource::open(video)?.info;
+    let (w, h) = (info.width as usize, info.height as usize);
+    let mut builder = BackgroundBuilder::new(w, h, opts.background.clone());
+    let stabilization = stabilize::stabilize_video_sampled(
+        video,
+        opts.method,
+        opts.downsample,
+        opts.background.samples,
+        |_, bgr, a| {
+            let ref_from_frame = a
+                .frame_from_ref
+                .inverse()
+                .context("a stabilized homography is singular")?;
+            builder.add(bgr, &ref_from_frame)?;
+            Ok(())
+        },
+        |done, total| progress("stabilize", done, total),
+    )?;
+    let t1 = Instant::now();
+    let background = builder.build()?;
+    let road_mask = match &opts.road_mask {
+        Some(p) => road::from_png(p, w, h)?,
+        None => road::from_motion(&background, opts.classical.m_per_px)?,
+    };
+    let t2 = Instant::now();
+    tracing::info!(
+        samples = background.n_samples,
+        restored_px = background.pixels_restored,
+        "background built"
+    );
+    let detector = ClassicalDetector::new(&background, Some(&road_mask), opts.classical.clone())?;
+    let mut source = FrameSource::open(video)?;
+    let total = stabilization.alignments.len() as u64;
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Mat>(4);
+    let decoder = std::thread::spawn(move || -> Result<(), VideoError> {
+        while let Some(f) = source.next_bgr()? {
+            if tx.send(f).is_err() {
+                break;
+            }
+        }
+        Ok(())
+    });
+    let mut detections = Vec::new();
+    let mut frames_detected = 0u64;
+    for (i, frame) in rx.iter().enumerate() {
+        let Some(a) = stabilization.alignments.get(i) else {
+            break;
+        };
+        if a.ok {
+            let ref_from_frame = a
+                .frame_from_ref
+                .inverse()
+                .context("a stabilized homography is singular")?;
+            detections.extend(detector.detect(i as u32, &frame, &ref_from_frame)?);
+            frames_detected += 1;
+        }
+        progress("detect", i as u64 + 1, total);
+    }
+    decoder
+        .join()
+        .map_err(|_| anyhow::anyhow!("the decoder thread panicked"))??;
+    let t3 = Instant::now();
+    Ok(VideoDetections {
+        detections,
+        stabilization,
+        background,
+        road_mask,
+        frames_detected,
+        times: StageTimes {
+            stabilize_s: (t1 - t0).as_secs_f64(),
+            background_s: (t2 - t1).as_secs_f64(),
+            detect_s: (t3 - t2).as_secs_f64(),
+        },
+    })
+}

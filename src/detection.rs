@@ -1,0 +1,186 @@
+//! Vehicle detections: oriented boxes in reference-frame pixels, as every detector
+//! (classical or ONNX) reports them and the tracker consumes them, with their CSV form.
+//!
+//! Angles are in the reference image (x right, y down): `axis_ref_rad` is the direction of
+//! the box's long axis, folded into (-π/2, π/2]; which end is the front is the tracker's
+//! call (from the motion), not the detector's.
+
+use crate::geometry::{Vec2, box_corners};
+use crate::types::VehicleClass;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// One vehicle seen in one frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    pub frame: u32,
+    /// Box centre, reference-frame px.
+    pub x_ref_px: f64,
+    pub y_ref_px: f64,
+    /// Long axis, rad in (-π/2, π/2], reference image.
+    pub axis_ref_rad: f64,
+    /// Along the long axis, px.
+    pub length_px: f64,
+    /// Across it, px.
+    pub width_px: f64,
+    /// Detector confidence, 0..1.
+    pub score: f32,
+    pub class: VehicleClass,
+    /// Part of the vehicle lies outside the frame; the box was completed along its axis to
+    /// the class's typical length.
+    pub truncated: bool,
+    /// The detector gave an axis-aligned box (ONNX detectors): its orientation and its
+    /// length and width are the tracker's to estimate from the motion.
+    pub axis_aligned: bool,
+}
+
+impl Detection {
+    pub fn center(&self) -> Vec2 {
+        Vec2::new(self.x_ref_px, self.y_ref_px)
+    }
+
+    /// The box's corners, reference-frame px.
+    pub fn corners(&self) -> [Vec2; 4] {
+        box_corners(
+            self.center(),
+            self.axis_ref_rad,
+            self.length_px,
+            self.width_px,
+        )
+    }
+
+    /// The smallest axis-aligned rectangle holding the box: (x0, y0, x1, y1), px.
+    pub fn bounds(&self) -> (f64, f64, f64, f64) {
+        self.corners().iter().fold(
+            (f64::MAX, f64::MAX, f64::MIN, f64::MIN),
+            |(x0, y0, x1, y1), p| (x0.min(p.x), y0.min(p.y), x1.max(p.x), y1.max(p.y)),
+        )
+    }
+}
+
+/// Folds an axis direction into (-π/2, π/2] (a box turned by π is the same box).
+pub fn fold_axis(angle_rad: f64) -> f64 {
+    let mut a = angle_rad % PI;
+    if a > FRAC_PI_2 {
+        a -= PI;
+    } else if a <= -FRAC_PI_2 {
+        a += PI;
+    }
+    a
+}
+
+/// The typical footprint (length, width) of a class, m: what completes a box cut by the
+/// image border, and what the size classifier compares with.
+pub fn typical_size_m(class: VehicleClass) -> (f64, f64) {
+    match class {
+        VehicleClass::Car => (4.6, 1.84),
+        VehicleClass::Van => (5.5, 2.0),
+        VehicleClass::Truck => (9.0, 2.5),
+        VehicleClass::Bus => (12.0, 2.55),
+        VehicleClass::Motorcycle => (2.1, 0.8),
+    }
+}
+
+/// The class of a vehicle from its footprint, m: buses and trucks by length, vans from
+/// cars by length and width together.
+pub fn class_from_size(length_m: f64, width_m: f64) -> VehicleClass {
+    if length_m >= 10.8 && width_m >= 2.2 {
+        VehicleClass::Bus
+    } else if length_m >= 6.7 && width_m >= 2.15 {
+        VehicleClass::Truck
+    } else if length_m < 2.8 && width_m < 1.2 {
+        VehicleClass::Motorcycle
+    } else if length_m >= 5.15 || (length_m >= 4.85 && width_m >= 1.97) {
+        VehicleClass::Van
+    } else {
+        VehicleClass::Car
+    }
+}
+
+/// The CSV header of [`write_csv`].
+pub const CSV_HEADER: &str =
+    "frame,x_ref_px,y_ref_px,axis_ref_rad,length_px,width_px,score,class,truncated,axis_aligned";
+
+/// Writes detections as CSV (one row per detection, the header first).
+pub fn write_csv(w: impl std::io::Write, detections: &[Detection]) -> csv::Result<()> {
+    let mut w = csv::Writer::from_writer(w);
+    for d in detections {
+        w.serialize(d)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// Reads detections written by [`write_csv`].
+pub fn read_csv(r: impl std::io::Read) -> csv::Result<Vec<Detection>> {
+    csv::Reader::from_reader(r).deserialize().collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn det(axis: f64) -> Detection {
+        Detection {
+            frame: 3,
+            x_ref_px: 100.0,
+            y_ref_px: 50.0,
+            axis_ref_rad: axis,
+            length_px: 46.0,
+            width_px: 18.0,
+            score: 0.9,
+            class: VehicleClass::Car,
+            truncated: false,
+            axis_aligned: false,
+        }
+    }
+
+    #[test]
+    fn axes_fold_into_half_turn() {
+        for (a, want) in [
+            (0.0, 0.0),
+            (PI, 0.0),
+            (3.0, 3.0 - PI),
+            (-2.0, PI - 2.0),
+            (1.0, 1.0),
+        ] {
+            assert!(
+                (fold_axis(a) - want).abs() < 1e-12,
+                "{a} -> {}",
+                fold_axis(a)
+            );
+        }
+        assert!((fold_axis(FRAC_PI_2) - FRAC_PI_2).abs() < 1e-12);
+        assert!((fold_axis(-FRAC_PI_2) - FRAC_PI_2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bounds_of_a_turned_box() {
+        let (x0, y0, x1, y1) = det(FRAC_PI_2).bounds();
+        assert!((x1 - x0 - 18.0).abs() < 1e-9 && (y1 - y0 - 46.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn csv_round_trips() {
+        let ds = vec![det(0.3), det(-1.2)];
+        let mut buf = Vec::new();
+        write_csv(&mut buf, &ds).unwrap();
+        let text = String::from_utf8(buf.clone()).unwrap();
+        assert_eq!(text.lines().next().unwrap(), CSV_HEADER);
+        assert_eq!(read_csv(&buf[..]).unwrap(), ds);
+    }
+
+    #[test]
+    fn classes_from_typical_sizes() {
+        for c in [
+            VehicleClass::Car,
+            VehicleClass::Van,
+            VehicleClass::Truck,
+            VehicleClass::Bus,
+            VehicleClass::Motorcycle,
+        ] {
+            let (l, w) = typical_size_m(c);
+            assert_eq!(class_from_size(l, w), c);
+        }
+    }
+}
