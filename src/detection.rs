@@ -97,6 +97,24 @@ pub fn class_from_size(length_m: f64, width_m: f64) -> VehicleClass {
     }
 }
 
+/// The footprint (length, width) of a vehicle heading `heading_rad` whose axis-aligned
+/// bounding box is `box_w` x `box_h`: how an ONNX detector's boxes get their size once
+/// the tracker knows the direction of travel (its smoothed velocity). The box of a
+/// rectangle turned by θ is `L|cos θ| + W|sin θ|` wide and `L|sin θ| + W|cos θ|` high;
+/// solved for L and W. `None` within 17° of a diagonal, where the two equations become
+/// one (the tracker takes the size from the track's other frames), or when the box is
+/// inconsistent with the heading.
+pub fn footprint_in_axis_box(box_w: f64, box_h: f64, heading_rad: f64) -> Option<(f64, f64)> {
+    let (c, s) = (heading_rad.cos().abs(), heading_rad.sin().abs());
+    let det = c * c - s * s;
+    if det.abs() < 0.5 {
+        return None;
+    }
+    let l = (box_w * c - box_h * s) / det;
+    let w = (box_h * c - box_w * s) / det;
+    (l > 0.0 && w > 0.0).then_some((l.max(w), l.min(w)))
+}
+
 /// The CSV header of [`write_csv`].
 pub const CSV_HEADER: &str =
     "frame,x_ref_px,y_ref_px,axis_ref_rad,length_px,width_px,score,class,truncated,axis_aligned";
@@ -168,6 +186,23 @@ mod tests {
         let text = String::from_utf8(buf.clone()).unwrap();
         assert_eq!(text.lines().next().unwrap(), CSV_HEADER);
         assert_eq!(read_csv(&buf[..]).unwrap(), ds);
+    }
+
+    #[test]
+    fn footprints_from_axis_aligned_boxes() {
+        for heading in [0.0, 0.2, -0.4, 2.9, FRAC_PI_2 + 0.3] {
+            let d = Detection {
+                axis_ref_rad: heading,
+                ..det(0.0)
+            };
+            let (x0, y0, x1, y1) = d.bounds();
+            let (l, w) = footprint_in_axis_box(x1 - x0, y1 - y0, heading).unwrap();
+            assert!(
+                (l - 46.0).abs() < 1e-6 && (w - 18.0).abs() < 1e-6,
+                "{heading}: {l} {w}"
+            );
+        }
+        assert_eq!(footprint_in_axis_box(40.0, 40.0, PI / 4.0), None);
     }
 
     #[test]

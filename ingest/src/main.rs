@@ -71,9 +71,64 @@ enum Command {
         /// road is where vehicles moved.
         #[arg(long)]
         road_mask: Option<PathBuf>,
+        #[command(flatten)]
+        detector: DetectorArgs,
+    },
+    /// Write a training set for a deep detector (frames + YOLO labels, Ultralytics
+    /// layout) from a ground-truth folder.
+    ExportTraining {
+        #[arg(long)]
+        truth: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// Every how many frames.
+        #[arg(long, default_value_t = 10)]
+        every: u32,
     },
     /// Check that OpenCV's video I/O and the ONNX Runtime library work here.
     Doctor,
+}
+
+/// Which detector, and an ONNX model's settings.
+#[derive(clap::Args, Debug, Clone)]
+struct DetectorArgs {
+    /// `classical` (the embedded default) or the path of an ONNX model.
+    #[arg(long, default_value = "classical")]
+    detector: String,
+    /// The ONNX model's output layout (found from its outputs when not given).
+    #[arg(long, value_enum)]
+    layout: Option<detect::onnx::Layout>,
+    /// The model's classes: coco80 (Ultralytics, mmdetection), coco91 (torchvision),
+    /// urbanflow (what export-training writes) or ID=CLASS,... (default by layout).
+    #[arg(long)]
+    classes: Option<String>,
+    /// Minimum score of an ONNX detection.
+    #[arg(long, default_value_t = 0.35)]
+    score: f32,
+    /// How the model wants its pixels.
+    #[arg(long, value_enum, default_value_t = detect::onnx::InputScale::Unit)]
+    input_scale: detect::onnx::InputScale,
+}
+
+impl DetectorArgs {
+    fn choice(&self) -> Result<detect::DetectorChoice> {
+        let mut choice = detect::DetectorChoice::parse(&self.detector);
+        if let detect::DetectorChoice::Onnx { cfg, .. } = &mut choice {
+            cfg.layout = self.layout;
+            cfg.classes = match &self.classes {
+                Some(c) => Some(detect::onnx::ClassMap::parse(c).map_err(anyhow::Error::msg)?),
+                None => None,
+            };
+            anyhow::ensure!(
+                (0.0..=1.0).contains(&self.score),
+                "--score must be between 0 and 1, not {}",
+                self.score
+            );
+            cfg.score_threshold = self.score;
+            cfg.input_scale = self.input_scale;
+        }
+        Ok(choice)
+    }
 }
 
 #[derive(Subcommand)]
@@ -97,6 +152,8 @@ enum BenchStage {
         /// Also write the background, the road mask and the detections here.
         #[arg(long)]
         save: Option<PathBuf>,
+        #[command(flatten)]
+        detector: DetectorArgs,
     },
 }
 
@@ -245,12 +302,18 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Bench {
-            stage: BenchStage::Detect { truth, json, save },
+            stage:
+                BenchStage::Detect {
+                    truth,
+                    json,
+                    save,
+                    detector,
+                },
         } => {
-            let meta = urbanflow::truth::Truth::read(&truth)?.meta;
-            let opts = detect::DetectOptions::new(meta.m_per_px);
-            let mut bars = StageBars::default();
             let t = urbanflow::truth::Truth::read(&truth)?;
+            let mut opts = detect::DetectOptions::new(t.meta.m_per_px);
+            opts.detector = detector.choice()?;
+            let mut bars = StageBars::default();
             let run = detect::detect_video(
                 &urbanflow::truth::TruthPaths::new(&truth).video(),
                 &opts,
@@ -260,7 +323,7 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(dir) = save {
                 save_detections(&dir, &run)?;
             }
-            let report = detect::bench::score(&t, &run, "classical");
+            let report = detect::bench::score(&t, &run, &opts.detector.name());
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -273,6 +336,7 @@ fn run(cli: Cli) -> Result<()> {
             out,
             m_per_px,
             road_mask,
+            detector,
         } => {
             anyhow::ensure!(
                 m_per_px.is_finite() && m_per_px > 0.0,
@@ -280,6 +344,7 @@ fn run(cli: Cli) -> Result<()> {
             );
             let mut opts = detect::DetectOptions::new(m_per_px);
             opts.road_mask = road_mask;
+            opts.detector = detector.choice()?;
             let mut bars = StageBars::default();
             let run = detect::detect_video(&video, &opts, &mut |stage, done, total| {
                 bars.update(stage, done, total)
@@ -300,6 +365,17 @@ fn run(cli: Cli) -> Result<()> {
                 run.frames_detected,
                 run.times.total_s(),
                 run.stabilization.alignments.len() as f64 / run.times.total_s(),
+                out.display()
+            );
+            Ok(())
+        }
+        Command::ExportTraining { truth, out, every } => {
+            let s = detect::export::export_from_truth(&truth, &out, every)?;
+            println!(
+                "wrote {} training and {} validation images with {} boxes to {} (data.yaml, classes 0 car, 1 van, 2 truck, 3 bus)",
+                s.train_images,
+                s.val_images,
+                s.boxes,
                 out.display()
             );
             Ok(())

@@ -74,7 +74,7 @@ pub fn run(
 ) -> Result<DetectReport> {
     let truth = Truth::read(truth_dir)?;
     let run = detect_video(&TruthPaths::new(truth_dir).video(), opts, progress)?;
-    Ok(score(&truth, &run, "classical"))
+    Ok(score(&truth, &run, &opts.detector.name()))
 }
 
 #[derive(Default)]

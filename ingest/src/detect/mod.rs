@@ -12,6 +12,8 @@
 pub mod background;
 pub mod bench;
 pub mod classical;
+pub mod export;
+pub mod onnx;
 pub mod road;
 
 use crate::stabilize::{self, Method, Stabilization};
@@ -24,9 +26,43 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use urbanflow::detection::Detection;
 
+/// Which detector runs on the frames.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DetectorChoice {
+    /// The embedded default: foreground against the background model.
+    Classical,
+    /// An ONNX model (axis-aligned boxes).
+    Onnx {
+        path: PathBuf,
+        cfg: onnx::OnnxConfig,
+    },
+}
+
+impl DetectorChoice {
+    /// `classical` or the path of an `.onnx` file.
+    pub fn parse(s: &str) -> DetectorChoice {
+        if s == "classical" {
+            DetectorChoice::Classical
+        } else {
+            DetectorChoice::Onnx {
+                path: PathBuf::from(s),
+                cfg: onnx::OnnxConfig::default(),
+            }
+        }
+    }
+
+    pub fn name(&self) -> String {
+        match self {
+            DetectorChoice::Classical => "classical".into(),
+            DetectorChoice::Onnx { path, .. } => path.display().to_string(),
+        }
+    }
+}
+
 /// How to detect the vehicles of a video.
 #[derive(Debug, Clone)]
 pub struct DetectOptions {
+    pub detector: DetectorChoice,
     pub method: Method,
     pub downsample: u32,
     pub background: BackgroundConfig,
@@ -38,6 +74,7 @@ pub struct DetectOptions {
 impl DetectOptions {
     pub fn new(m_per_px: f64) -> Self {
         DetectOptions {
+            detector: DetectorChoice::Classical,
             method: Method::Klt,
             downsample: stabilize::DEFAULT_DOWNSAMPLE,
             background: BackgroundConfig::default(),
@@ -75,6 +112,64 @@ pub struct VideoDetections {
     pub times: StageTimes,
 }
 
+enum Frames {
+    Classical(ClassicalDetector),
+    Onnx(Box<onnx::OnnxDetector>),
+}
+
+/// Axis-aligned boxes in frame pixels as detections in the reference frame (the box's
+/// extent mapped there), those centred off the road dropped.
+fn axis_detections(
+    frame: u32,
+    boxes: &[onnx::AxisBox],
+    ref_from_frame: &urbanflow::geometry::Homography,
+    road_mask: &Mat,
+) -> Result<Vec<Detection>> {
+    use opencv::prelude::*;
+    use urbanflow::geometry::Vec2;
+    let mut out = Vec::new();
+    for b in boxes {
+        let corners = [(b.x0, b.y0), (b.x1, b.y0), (b.x1, b.y1), (b.x0, b.y1)]
+            .map(|(x, y)| ref_from_frame.apply(Vec2::new(x as f64, y as f64)));
+        let Some(c) = corners.iter().copied().collect::<Option<Vec<Vec2>>>() else {
+            continue;
+        };
+        let (x0, x1) = c
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.x), b.max(p.x)));
+        let (y0, y1) = c
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.y), b.max(p.y)));
+        let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+        let (xi, yi) = (cx.round() as i32, cy.round() as i32);
+        if xi < 0 || yi < 0 || xi >= road_mask.cols() || yi >= road_mask.rows() {
+            continue;
+        }
+        if *road_mask.at_2d::<u8>(yi, xi)? == 0 {
+            continue;
+        }
+        let (w, h) = (x1 - x0, y1 - y0);
+        let (axis, length, width) = if w >= h {
+            (0.0, w, h)
+        } else {
+            (std::f64::consts::FRAC_PI_2, h, w)
+        };
+        out.push(Detection {
+            frame,
+            x_ref_px: cx,
+            y_ref_px: cy,
+            axis_ref_rad: axis,
+            length_px: length,
+            width_px: width,
+            score: b.score,
+            class: b.class,
+            truncated: false,
+            axis_aligned: true,
+        });
+    }
+    Ok(out)
+}
+
 /// Progress of a long stage: (stage name, done, total).
 pub type Progress<'a> = &'a mut dyn FnMut(&str, u64, u64);
 
@@ -87,6 +182,13 @@ pub fn detect_video(
 ) -> Result<VideoDetections> {
     let t0 = Instant::now();
     let info = FrameSource::open(video)?.info;
+    // A bad model file fails before the long passes.
+    let mut model = match &opts.detector {
+        DetectorChoice::Classical => None,
+        DetectorChoice::Onnx { path, cfg } => {
+            Some(Box::new(onnx::OnnxDetector::open(path, cfg.clone())?))
+        }
+    };
     let (w, h) = (info.width as usize, info.height as usize);
     let mut builder = BackgroundBuilder::new(w, h, opts.background.clone());
     let stabilization = stabilize::stabilize_video_sampled(
@@ -116,7 +218,14 @@ pub fn detect_video(
         restored_px = background.pixels_restored,
         "background built"
     );
-    let detector = ClassicalDetector::new(&background, Some(&road_mask), opts.classical.clone())?;
+    let mut detector = match model.take() {
+        None => Frames::Classical(ClassicalDetector::new(
+            &background,
+            Some(&road_mask),
+            opts.classical.clone(),
+        )?),
+        Some(m) => Frames::Onnx(m),
+    };
     let mut source = FrameSource::open(video)?;
     let total = stabilization.alignments.len() as u64;
     let (tx, rx) = std::sync::mpsc::sync_channel::<Mat>(4);
@@ -139,7 +248,14 @@ pub fn detect_video(
                 .frame_from_ref
                 .inverse()
                 .context("a stabilized homography is singular")?;
-            detections.extend(detector.detect(i as u32, &frame, &ref_from_frame)?);
+            let found = match &mut detector {
+                Frames::Classical(d) => d.detect(i as u32, &frame, &ref_from_frame)?,
+                Frames::Onnx(d) => {
+                    let boxes = d.detect(&frame)?;
+                    axis_detections(i as u32, &boxes, &ref_from_frame, &road_mask)?
+                }
+            };
+            detections.extend(found);
             frames_detected += 1;
         }
         progress("detect", i as u64 + 1, total);

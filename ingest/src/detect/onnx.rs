@@ -1,0 +1,700 @@
+//! ONNX detectors through ONNX Runtime: the output layouts popular exporters write, found
+//! from the model's outputs (or named), with letterboxing, tiling of frames much larger
+//! than the model's input (4K footage with 30-px cars), NMS within and across tiles, a
+//! class map onto car/van/truck/bus, and a score threshold.
+//!
+//! Layouts:
+//! - `yolov8`: Ultralytics YOLOv8/YOLO11, one output `[1, 4 + nc, N]` (cx, cy, w, h, then
+//!   the class scores; no NMS in the model);
+//! - `nms-free`: end-to-end exports, one output `[1, N, 6]` (x1, y1, x2, y2, score, class);
+//! - `retinanet`: torchvision, outputs `boxes [N, 4]`, `scores [N]`, `labels [N]`;
+//! - `mmdeploy`: outputs `dets [1, N, 5]` (x1, y1, x2, y2, score) and `labels [1, N]`.
+//!
+//! Input: the model's first input, `[1, 3, H, W]` float RGB (sizes from the model, or
+//! `input_size` where they are dynamic), scaled to 0..1 unless told otherwise.
+//!
+//! Boxes are axis-aligned in the frame: they become [`Detection`]s with
+//! `axis_aligned = true`, and the tracker gives them their heading (the direction of
+//! travel) and their footprint ([`urbanflow::detection::footprint_in_axis_box`]).
+
+use crate::ort_runtime;
+use opencv::core::{self, Mat, Rect, Scalar, Size};
+use opencv::imgproc;
+use opencv::prelude::*;
+use ort::session::Session;
+use ort::value::{Tensor, TensorElementType, ValueType};
+use std::path::{Path, PathBuf};
+use urbanflow::types::VehicleClass;
+
+/// The output layouts understood.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Layout {
+    Yolov8,
+    NmsFree,
+    Retinanet,
+    Mmdeploy,
+}
+
+/// How pixel values are scaled before they reach the model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum InputScale {
+    /// RGB / 255 (Ultralytics, torchvision).
+    Unit,
+    /// RGB 0..255 as floats.
+    Raw,
+    /// (RGB / 255 - ImageNet mean) / ImageNet std (mmdetection without the
+    /// normalisation baked in).
+    Imagenet,
+}
+
+/// A model's class ids onto vehicle classes (ids that map to nothing are dropped).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClassMap(pub Vec<(i64, VehicleClass)>);
+
+impl ClassMap {
+    /// COCO's 80 contiguous classes (Ultralytics, mmdetection): 2 car, 3 motorcycle,
+    /// 5 bus, 7 truck.
+    pub fn coco80() -> Self {
+        ClassMap(vec![
+            (2, VehicleClass::Car),
+            (3, VehicleClass::Motorcycle),
+            (5, VehicleClass::Bus),
+            (7, VehicleClass::Truck),
+        ])
+    }
+    /// COCO category ids (torchvision): 3 car, 4 motorcycle, 6 bus, 8 truck.
+    pub fn coco91() -> Self {
+        ClassMap(vec![
+            (3, VehicleClass::Car),
+            (4, VehicleClass::Motorcycle),
+            (6, VehicleClass::Bus),
+            (8, VehicleClass::Truck),
+        ])
+    }
+    /// What `export-training` writes: 0 car, 1 van, 2 truck, 3 bus.
+    pub fn urbanflow() -> Self {
+        ClassMap(
+            crate::detect::export::TRAINING_CLASSES
+                .iter()
+                .enumerate()
+                .map(|(i, c)| (i as i64, *c))
+                .collect(),
+        )
+    }
+    /// `coco80`, `coco91`, `urbanflow`, or explicit pairs `2=car,7=truck`.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "coco80" => return Ok(Self::coco80()),
+            "coco91" => return Ok(Self::coco91()),
+            "urbanflow" => return Ok(Self::urbanflow()),
+            _ => {}
+        }
+        let mut out = Vec::new();
+        for part in s.split(',').filter(|p| !p.trim().is_empty()) {
+            let (id, class) = part
+                .split_once('=')
+                .ok_or_else(|| format!("class map entry {part:?} is not ID=CLASS (e.g. 2=car)"))?;
+            let id: i64 = id
+                .trim()
+                .parse()
+                .map_err(|_| format!("class id {id:?} is not an integer"))?;
+            let class: VehicleClass = class.trim().parse().map_err(|e| format!("{e}"))?;
+            out.push((id, class));
+        }
+        if out.is_empty() {
+            return Err(format!(
+                "class map {s:?} is empty (use coco80, coco91, urbanflow or ID=CLASS,...)"
+            ));
+        }
+        Ok(ClassMap(out))
+    }
+    pub fn get(&self, id: i64) -> Option<VehicleClass> {
+        self.0.iter().find(|(i, _)| *i == id).map(|(_, c)| *c)
+    }
+}
+
+/// Tuning of an ONNX detector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OnnxConfig {
+    /// The layout; found from the model's outputs when `None`.
+    pub layout: Option<Layout>,
+    /// The class map; by layout when `None` (coco91 for retinanet, coco80 otherwise).
+    pub classes: Option<ClassMap>,
+    pub score_threshold: f32,
+    /// Boxes overlapping more than this are one vehicle (class-agnostic).
+    pub nms_iou: f32,
+    /// Input size for models whose input is dynamic, px (square).
+    pub input_size: u32,
+    pub input_scale: InputScale,
+    /// Frames larger than this many times the input (on their longer side) are tiled
+    /// at full resolution instead of shrunk.
+    pub tile_above: f64,
+    /// Overlap of neighbouring tiles, share of the tile.
+    pub tile_overlap: f64,
+}
+
+impl Default for OnnxConfig {
+    fn default() -> Self {
+        OnnxConfig {
+            layout: None,
+            classes: None,
+            score_threshold: 0.35,
+            nms_iou: 0.5,
+            input_size: 640,
+            input_scale: InputScale::Unit,
+            tile_above: 1.5,
+            tile_overlap: 0.25,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum OnnxError {
+    #[error("detector model {0} does not exist")]
+    Missing(PathBuf),
+    #[error("{path} is not an ONNX model ONNX Runtime can load: {message}")]
+    NotOnnx { path: PathBuf, message: String },
+    #[error(
+        "{path}: unknown output layout (outputs: {outputs}); expected yolov8 [1, 4+nc, N], nms-free [1, N, 6], retinanet boxes/scores/labels or mmdeploy dets/labels (or name one with --layout)"
+    )]
+    UnknownLayout { path: PathBuf, outputs: String },
+    #[error("{path}: input {input} is not [1, 3, H, W] float: {dtype}")]
+    BadInput {
+        path: PathBuf,
+        input: String,
+        dtype: String,
+    },
+    #[error("{path}: the model's outputs do not fit the {layout:?} layout: {message}")]
+    Mismatch {
+        path: PathBuf,
+        layout: Layout,
+        message: String,
+    },
+    #[error(transparent)]
+    Runtime(#[from] ort_runtime::OrtError),
+    #[error("running {path}: {message}")]
+    Run { path: PathBuf, message: String },
+    #[error(transparent)]
+    OpenCv(#[from] opencv::Error),
+}
+
+/// An axis-aligned box in frame pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisBox {
+    pub x0: f32,
+    pub y0: f32,
+    pub x1: f32,
+    pub y1: f32,
+    pub score: f32,
+    pub class: VehicleClass,
+}
+
+impl AxisBox {
+    fn area(&self) -> f32 {
+        (self.x1 - self.x0).max(0.0) * (self.y1 - self.y0).max(0.0)
+    }
+    fn iou(&self, o: &AxisBox) -> f32 {
+        let w = (self.x1.min(o.x1) - self.x0.max(o.x0)).max(0.0);
+        let h = (self.y1.min(o.y1) - self.y0.max(o.y0)).max(0.0);
+        let inter = w * h;
+        let union = self.area() + o.area() - inter;
+        if union <= 0.0 { 0.0 } else { inter / union }
+    }
+}
+
+/// Greedy non-maximum suppression (class-agnostic: one vehicle, one box).
+pub fn nms(mut boxes: Vec<AxisBox>, iou: f32) -> Vec<AxisBox> {
+    boxes.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut keep: Vec<AxisBox> = Vec::new();
+    for b in boxes {
+        if keep.iter().all(|k| k.iou(&b) <= iou) {
+            keep.push(b);
+        }
+    }
+    keep
+}
+
+/// The mapping from a model input back to the frame: `frame = (model - pad) / scale + origin`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Letterbox {
+    pub scale: f64,
+    pub pad_x: f64,
+    pub pad_y: f64,
+}
+
+impl Letterbox {
+    /// Fits a `w` x `h` image into `in_w` x `in_h`, keeping its aspect, centred.
+    pub fn fit(w: u32, h: u32, in_w: u32, in_h: u32) -> Letterbox {
+        let scale = (in_w as f64 / w as f64).min(in_h as f64 / h as f64);
+        Letterbox {
+            scale,
+            pad_x: ((in_w as f64 - w as f64 * scale) / 2.0).floor(),
+            pad_y: ((in_h as f64 - h as f64 * scale) / 2.0).floor(),
+        }
+    }
+}
+
+/// The tiles (x, y, w, h) covering a `w` x `h` frame with `tile`-sized windows
+/// overlapping by `overlap` of a tile; the last row and column are moved in to end at
+/// the border.
+pub fn tiles(w: u32, h: u32, tile_w: u32, tile_h: u32, overlap: f64) -> Vec<Rect> {
+    let starts = |len: u32, t: u32| -> Vec<u32> {
+        if len <= t {
+            return vec![0];
+        }
+        let stride = ((t as f64 * (1.0 - overlap)).round() as u32).max(1);
+        let mut v: Vec<u32> = (0..)
+            .map(|i| i * stride)
+            .take_while(|&s| s + t < len)
+            .collect();
+        v.push(len - t);
+        v.dedup();
+        v
+    };
+    let (xs, ys) = (starts(w, tile_w), starts(h, tile_h));
+    let mut out = Vec::new();
+    for &y in &ys {
+        for &x in &xs {
+            out.push(Rect::new(
+                x as i32,
+                y as i32,
+                tile_w.min(w) as i32,
+                tile_h.min(h) as i32,
+            ));
+        }
+    }
+    out
+}
+
+/// A loaded ONNX detector.
+pub struct OnnxDetector {
+    path: PathBuf,
+    session: Session,
+    input: String,
+    in_w: u32,
+    in_h: u32,
+    layout: Layout,
+    classes: ClassMap,
+    cfg: OnnxConfig,
+}
+
+fn describe(dtype: &ValueType) -> String {
+    match dtype {
+        ValueType::Tensor { ty, shape, .. } => format!("{ty:?}{:?}", &shape[..]),
+        other => format!("{other}"),
+    }
+}
+
+fn shape_of(dtype: &ValueType) -> Vec<i64> {
+    dtype.tensor_shape().map(|s| s.to_vec()).unwrap_or_default()
+}
+
+/// The layout a model's outputs (name, shape) have, if any known one.
+pub fn detect_layout(outputs: &[(String, Vec<i64>)]) -> Option<Layout> {
+    let named = |n: &str| outputs.iter().find(|(o, _)| o == n).map(|(_, s)| s.clone());
+    if let (Some(b), Some(s), Some(l)) = (named("boxes"), named("scores"), named("labels")) {
+        if b.len() == 2 && s.len() == 1 && l.len() == 1 {
+            return Some(Layout::Retinanet);
+        }
+    }
+    if let (Some(d), Some(l)) = (named("dets"), named("labels")) {
+        if d.len() == 3 && l.len() == 2 {
+            return Some(Layout::Mmdeploy);
+        }
+    }
+    if outputs.len() == 1 && outputs[0].1.len() == 3 {
+        let s = &outputs[0].1;
+        let (a, b) = (s[1], s[2]);
+        if b == 6 && a != 6 {
+            return Some(Layout::NmsFree);
+        }
+        // [1, 4 + nc, N].
+        if a >= 5 {
+            return Some(Layout::Yolov8);
+        }
+    }
+    None
+}
+
+impl OnnxDetector {
+    pub fn open(path: &Path, cfg: OnnxConfig) -> Result<Self, OnnxError> {
+        if !path.is_file() {
+            return Err(OnnxError::Missing(path.to_path_buf()));
+        }
+        let env = ort_runtime::environment()?;
+        let not_onnx = |e: ort::Error| OnnxError::NotOnnx {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        };
+        let session = Session::builder(env)
+            .map_err(not_onnx)?
+            .commit_from_file(path)
+            .map_err(not_onnx)?;
+        let input = session
+            .inputs()
+            .first()
+            .ok_or_else(|| OnnxError::BadInput {
+                path: path.to_path_buf(),
+                input: "(none)".into(),
+                dtype: "the model has no input".into(),
+            })?;
+        let in_shape = shape_of(input.dtype());
+        let float = input.dtype().tensor_type() == Some(TensorElementType::Float32);
+        if !float || in_shape.len() != 4 || (in_shape[1] != 3 && in_shape[1] >= 0) {
+            return Err(OnnxError::BadInput {
+                path: path.to_path_buf(),
+                input: input.name().to_string(),
+                dtype: describe(input.dtype()),
+            });
+        }
+        let dim = |d: i64| if d > 0 { d as u32 } else { cfg.input_size };
+        let (in_h, in_w) = (dim(in_shape[2]), dim(in_shape[3]));
+        let outputs: Vec<(String, Vec<i64>)> = session
+            .outputs()
+            .iter()
+            .map(|o| (o.name().to_string(), shape_of(o.dtype())))
+            .collect();
+        let layout = match cfg.layout.or_else(|| detect_layout(&outputs)) {
+            Some(l) => l,
+            None => {
+                return Err(OnnxError::UnknownLayout {
+                    path: path.to_path_buf(),
+                    outputs: session
+                        .outputs()
+                        .iter()
+                        .map(|o| format!("{} {}", o.name(), describe(o.dtype())))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                });
+            }
+        };
+        let classes = cfg.classes.clone().unwrap_or_else(|| match layout {
+            Layout::Retinanet => ClassMap::coco91(),
+            _ => ClassMap::coco80(),
+        });
+        tracing::info!(model = %path.display(), ?layout, in_w, in_h, "ONNX detector loaded");
+        Ok(OnnxDetector {
+            path: path.to_path_buf(),
+            input: input.name().to_string(),
+            session,
+            in_w,
+            in_h,
+            layout,
+            classes,
+            cfg,
+        })
+    }
+
+    pub fn layout(&self) -> Layout {
+        self.layout
+    }
+
+    pub fn input_size(&self) -> (u32, u32) {
+        (self.in_w, self.in_h)
+    }
+
+    /// The vehicles of a frame (BGR), axis-aligned boxes in its pixels.
+    pub fn detect(&mut self, frame_bgr: &Mat) -> Result<Vec<AxisBox>, OnnxError> {
+        let (w, h) = (frame_bgr.cols() as u32, frame_bgr.rows() as u32);
+        let big = w as f64 > self.cfg.tile_above * self.in_w as f64
+            || h as f64 > self.cfg.tile_above * self.in_h as f64;
+        let mut all = Vec::new();
+        if !big {
+            all = self.run_window(frame_bgr, 0, 0)?;
+        } else {
+            let rects = tiles(w, h, self.in_w, self.in_h, self.cfg.tile_overlap);
+            for r in &rects {
+                let tile = Mat::roi(frame_bgr, *r)?.try_clone()?;
+                let boxes = self.run_window(&tile, r.x, r.y)?;
+                // A box cut by an inner tile edge is seen whole by the neighbour tile.
+                let inner = |edge: i32, at: i32| edge != at;
+                all.extend(boxes.into_iter().filter(|b| {
+                    let m = 2.0;
+                    !((b.x0 - r.x as f32 <= m && inner(r.x, 0))
+                        || (b.y0 - r.y as f32 <= m && inner(r.y, 0))
+                        || ((r.x + r.width) as f32 - b.x1 <= m && inner(r.x + r.width, w as i32))
+                        || ((r.y + r.height) as f32 - b.y1 <= m && inner(r.y + r.height, h as i32)))
+                }));
+            }
+        }
+        Ok(nms(all, self.cfg.nms_iou))
+    }
+
+    /// Runs the model on one window of the frame (letterboxed) placed at (ox, oy).
+    fn run_window(&mut self, img: &Mat, ox: i32, oy: i32) -> Result<Vec<AxisBox>, OnnxError> {
+        let (w, h) = (img.cols() as u32, img.rows() as u32);
+        let lb = Letterbox::fit(w, h, self.in_w, self.in_h);
+        let input = self.prepare(img, &lb)?;
+        let run_err = |e: ort::Error| OnnxError::Run {
+            path: self.path.clone(),
+            message: e.to_string(),
+        };
+        let tensor =
+            Tensor::from_array(([1usize, 3, self.in_h as usize, self.in_w as usize], input))
+                .map_err(run_err)?;
+        let path = self.path.clone();
+        let layout = self.layout;
+        let mismatch = |message: String| OnnxError::Mismatch {
+            path: path.clone(),
+            layout,
+            message,
+        };
+        let outputs = self
+            .session
+            .run(ort::inputs![self.input.as_str() => tensor])
+            .map_err(|e| OnnxError::Run {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+        let f32s = |name: Option<&str>, index: usize| -> Result<(Vec<i64>, Vec<f32>), OnnxError> {
+            let v = match name {
+                Some(n) => outputs.get(n),
+                None => (index < outputs.len()).then(|| &outputs[index]),
+            }
+            .ok_or_else(|| mismatch(format!("no output {}", name.unwrap_or("0"))))?;
+            if let Ok((s, d)) = v.try_extract_tensor::<f32>() {
+                return Ok((s.to_vec(), d.to_vec()));
+            }
+            if let Ok((s, d)) = v.try_extract_tensor::<i64>() {
+                return Ok((s.to_vec(), d.iter().map(|&x| x as f32).collect()));
+            }
+            if let Ok((s, d)) = v.try_extract_tensor::<i32>() {
+                return Ok((s.to_vec(), d.iter().map(|&x| x as f32).collect()));
+            }
+            Err(mismatch(format!(
+                "output {} is neither float nor integer",
+                name.unwrap_or("0")
+            )))
+        };
+        // Raw boxes in model-input pixels: (x0, y0, x1, y1, score, class id).
+        let mut raw: Vec<[f32; 6]> = Vec::new();
+        match self.layout {
+            Layout::Yolov8 => {
+                let (s, d) = f32s(None, 0)?;
+                if s.len() != 3 || s[1] < 5 {
+                    return Err(mismatch(format!(
+                        "output shape {s:?}, expected [1, 4+nc, N]"
+                    )));
+                }
+                let (c, n) = (s[1] as usize, s[2] as usize);
+                for i in 0..n {
+                    let at = |r: usize| d[r * n + i];
+                    let (mut best, mut id) = (f32::MIN, 0usize);
+                    for k in 4..c {
+                        if at(k) > best {
+                            best = at(k);
+                            id = k - 4;
+                        }
+                    }
+                    let (cx, cy, bw, bh) = (at(0), at(1), at(2), at(3));
+                    raw.push([
+                        cx - bw / 2.0,
+                        cy - bh / 2.0,
+                        cx + bw / 2.0,
+                        cy + bh / 2.0,
+                        best,
+                        id as f32,
+                    ]);
+                }
+            }
+            Layout::NmsFree => {
+                let (s, d) = f32s(None, 0)?;
+                if s.len() != 3 || s[2] != 6 {
+                    return Err(mismatch(format!("output shape {s:?}, expected [1, N, 6]")));
+                }
+                for r in d.chunks_exact(6) {
+                    raw.push([r[0], r[1], r[2], r[3], r[4], r[5]]);
+                }
+            }
+            Layout::Retinanet => {
+                let (sb, b) = f32s(Some("boxes"), 0)?;
+                let (_, sc) = f32s(Some("scores"), 1)?;
+                let (_, lb_) = f32s(Some("labels"), 2)?;
+                if sb.last() != Some(&4) || b.len() / 4 != sc.len() || sc.len() != lb_.len() {
+                    return Err(mismatch(format!("boxes {sb:?} do not match scores/labels")));
+                }
+                for (i, r) in b.chunks_exact(4).enumerate() {
+                    raw.push([r[0], r[1], r[2], r[3], sc[i], lb_[i]]);
+                }
+            }
+            Layout::Mmdeploy => {
+                let (sd, dets) = f32s(Some("dets"), 0)?;
+                let (_, labels) = f32s(Some("labels"), 1)?;
+                if sd.last() != Some(&5) || dets.len() / 5 != labels.len() {
+                    return Err(mismatch(format!("dets {sd:?} do not match labels")));
+                }
+                for (i, r) in dets.chunks_exact(5).enumerate() {
+                    raw.push([r[0], r[1], r[2], r[3], r[4], labels[i]]);
+                }
+            }
+        }
+        drop(outputs);
+        let back =
+            |v: f32, pad: f64, origin: i32| ((v as f64 - pad) / lb.scale) as f32 + origin as f32;
+        let (fw, fh) = (w as f32, h as f32);
+        let mut out = Vec::new();
+        for r in raw {
+            if !(r[4] >= self.cfg.score_threshold) {
+                continue;
+            }
+            let Some(class) = self.classes.get(r[5].round() as i64) else {
+                continue;
+            };
+            let x0 = back(r[0], lb.pad_x, 0).clamp(0.0, fw);
+            let y0 = back(r[1], lb.pad_y, 0).clamp(0.0, fh);
+            let x1 = back(r[2], lb.pad_x, 0).clamp(0.0, fw);
+            let y1 = back(r[3], lb.pad_y, 0).clamp(0.0, fh);
+            if x1 - x0 < 1.0 || y1 - y0 < 1.0 {
+                continue;
+            }
+            out.push(AxisBox {
+                x0: x0 + ox as f32,
+                y0: y0 + oy as f32,
+                x1: x1 + ox as f32,
+                y1: y1 + oy as f32,
+                score: r[4],
+                class,
+            });
+        }
+        Ok(nms(out, self.cfg.nms_iou))
+    }
+
+    /// The letterboxed image as NCHW float RGB.
+    fn prepare(&self, img: &Mat, lb: &Letterbox) -> Result<Vec<f32>, OnnxError> {
+        let (w, h) = (img.cols() as f64, img.rows() as f64);
+        let (sw, sh) = (
+            ((w * lb.scale).round() as i32).max(1),
+            ((h * lb.scale).round() as i32).max(1),
+        );
+        let mut resized = Mat::default();
+        if sw == img.cols() && sh == img.rows() {
+            resized = img.try_clone()?;
+        } else {
+            imgproc::resize(
+                img,
+                &mut resized,
+                Size::new(sw, sh),
+                0.0,
+                0.0,
+                imgproc::INTER_AREA,
+            )?;
+        }
+        let mut boxed = Mat::new_size_with_default(
+            Size::new(self.in_w as i32, self.in_h as i32),
+            core::CV_8UC3,
+            Scalar::all(114.0),
+        )?;
+        let dst = Rect::new(
+            lb.pad_x as i32,
+            lb.pad_y as i32,
+            sw.min(self.in_w as i32),
+            sh.min(self.in_h as i32),
+        );
+        {
+            let src = Mat::roi(&resized, Rect::new(0, 0, dst.width, dst.height))?;
+            let mut roi = boxed.roi_mut(dst)?;
+            src.copy_to(&mut roi)?;
+        }
+        let bytes = boxed.data_bytes()?;
+        let plane = (self.in_w * self.in_h) as usize;
+        let mut out = vec![0f32; 3 * plane];
+        const MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+        const STD: [f32; 3] = [0.229, 0.224, 0.225];
+        for (i, px) in bytes.chunks_exact(3).enumerate() {
+            for c in 0..3 {
+                // BGR in, RGB planes out.
+                let v = px[2 - c] as f32;
+                out[c * plane + i] = match self.cfg.input_scale {
+                    InputScale::Unit => v / 255.0,
+                    InputScale::Raw => v,
+                    InputScale::Imagenet => (v / 255.0 - MEAN[c]) / STD[c],
+                };
+            }
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layouts_from_output_shapes() {
+        let one = |s: &[i64]| vec![("output0".to_string(), s.to_vec())];
+        assert_eq!(detect_layout(&one(&[1, 84, 8400])), Some(Layout::Yolov8));
+        assert_eq!(detect_layout(&one(&[1, 84, -1])), Some(Layout::Yolov8));
+        assert_eq!(detect_layout(&one(&[1, 300, 6])), Some(Layout::NmsFree));
+        assert_eq!(detect_layout(&one(&[1, 3, 7, 7])), None);
+        let named = |v: &[(&str, &[i64])]| {
+            v.iter()
+                .map(|(n, s)| (n.to_string(), s.to_vec()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            detect_layout(&named(&[
+                ("boxes", &[-1, 4]),
+                ("scores", &[-1]),
+                ("labels", &[-1])
+            ])),
+            Some(Layout::Retinanet)
+        );
+        assert_eq!(
+            detect_layout(&named(&[("dets", &[1, -1, 5]), ("labels", &[1, -1])])),
+            Some(Layout::Mmdeploy)
+        );
+    }
+
+    #[test]
+    fn letterbox_keeps_the_aspect() {
+        let lb = Letterbox::fit(1920, 1080, 640, 640);
+        assert!((lb.scale - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!((lb.pad_x, lb.pad_y), (0.0, 140.0));
+    }
+
+    #[test]
+    fn tiles_cover_the_frame_with_overlap() {
+        let t = tiles(3840, 2160, 640, 640, 0.25);
+        let (mut cover_x, mut cover_y) = (0, 0);
+        for r in &t {
+            assert!(r.x >= 0 && r.y >= 0 && r.x + r.width <= 3840 && r.y + r.height <= 2160);
+            cover_x = cover_x.max(r.x + r.width);
+            cover_y = cover_y.max(r.y + r.height);
+        }
+        assert_eq!((cover_x, cover_y), (3840, 2160));
+        assert_eq!(tiles(500, 400, 640, 640, 0.25).len(), 1);
+        let xs: Vec<i32> = tiles(640, 256, 256, 256, 0.25)
+            .iter()
+            .map(|r| r.x)
+            .collect();
+        assert_eq!(xs, vec![0, 192, 384]);
+    }
+
+    #[test]
+    fn nms_keeps_the_best_of_overlapping_boxes() {
+        let b = |x0: f32, s: f32| AxisBox {
+            x0,
+            y0: 0.0,
+            x1: x0 + 10.0,
+            y1: 10.0,
+            score: s,
+            class: VehicleClass::Car,
+        };
+        let kept = nms(vec![b(0.0, 0.5), b(1.0, 0.9), b(30.0, 0.4)], 0.5);
+        assert_eq!(kept.len(), 2);
+        assert_eq!(kept[0].score, 0.9);
+    }
+
+    #[test]
+    fn class_maps_parse() {
+        assert_eq!(
+            ClassMap::parse("coco80").unwrap().get(7),
+            Some(VehicleClass::Truck)
+        );
+        let m = ClassMap::parse("0=car, 4=bus").unwrap();
+        assert_eq!(m.get(4), Some(VehicleClass::Bus));
+        assert_eq!(m.get(1), None);
+        assert!(ClassMap::parse("0=tractor").is_err());
+        assert!(ClassMap::parse("car").is_err());
+    }
+}
