@@ -19,8 +19,11 @@ use urbanflow::geometry::{Homography, Vec2};
 /// Tuning of the background model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BackgroundConfig {
-    /// Frames sampled over the recording.
+    /// Frames sampled over the recording (at most)...
     pub samples: usize,
+    /// ...and at least this far apart, s: three consecutive samples that agree are then
+    /// a second or more of standstill, which a vehicle driving by never shows.
+    pub min_interval_s: f64,
     /// A sample differs from a value when a channel differs by more than this, grey levels.
     pub differ_levels: u8,
     /// Three consecutive samples are a stable run when no channel spans more, levels.
@@ -37,6 +40,7 @@ impl Default for BackgroundConfig {
     fn default() -> Self {
         BackgroundConfig {
             samples: 60,
+            min_interval_s: 0.4,
             differ_levels: 20,
             stable_levels: 15,
             min_runs: 2,
@@ -80,9 +84,15 @@ impl BackgroundBuilder {
         }
     }
 
-    /// Every how many frames to sample a recording of `n_frames` frames.
-    pub fn stride(&self, n_frames: u64) -> u32 {
-        (n_frames / self.cfg.samples.max(1) as u64).max(1) as u32
+    /// How many samples to take of a recording of `n_frames` frames at `fps`.
+    pub fn sample_count(cfg: &BackgroundConfig, n_frames: u64, fps: f64) -> usize {
+        let fps = if fps.is_finite() && fps > 0.0 {
+            fps
+        } else {
+            30.0
+        };
+        let spaced = (n_frames as f64 / (fps * cfg.min_interval_s)).floor() as usize;
+        cfg.samples.min(spaced).max(3)
     }
 
     pub fn len(&self) -> usize {

@@ -88,7 +88,7 @@ pub fn export_from_truth(truth_dir: &Path, out: &Path, every: u32) -> Result<Exp
     while let Some(img) = source.next_bgr()? {
         let index = frame;
         frame += 1;
-        if index % every != 0 {
+        if !index.is_multiple_of(every) {
             continue;
         }
         let Some(hm) = homographies.get(&index) else {

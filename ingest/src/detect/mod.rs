@@ -195,7 +195,7 @@ pub fn detect_video(
         video,
         opts.method,
         opts.downsample,
-        opts.background.samples,
+        BackgroundBuilder::sample_count(&opts.background, info.frame_count, info.fps),
         |_, bgr, a| {
             let ref_from_frame = a
                 .frame_from_ref
@@ -276,4 +276,50 @@ pub fn detect_video(
             detect_s: (t3 - t2).as_secs_f64(),
         },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use opencv::core::{self, Scalar, Size};
+    use opencv::prelude::*;
+    use urbanflow::geometry::Homography;
+    use urbanflow::types::VehicleClass;
+
+    #[test]
+    fn axis_aligned_boxes_land_in_the_reference_frame() {
+        let mut road =
+            Mat::new_size_with_default(Size::new(200, 100), core::CV_8UC1, Scalar::all(0.0))
+                .unwrap();
+        // Road on the left half only.
+        for y in 0..100 {
+            for x in 0..100 {
+                *road.at_2d_mut::<u8>(y, x).unwrap() = 255;
+            }
+        }
+        let b = |x0: f32, y0: f32, x1: f32, y1: f32| onnx::AxisBox {
+            x0,
+            y0,
+            x1,
+            y1,
+            score: 0.8,
+            class: VehicleClass::Car,
+        };
+        // The frame is the reference shifted 5 px right: ref = frame + (5, 0).
+        let ref_from_frame = Homography::translation(5.0, 0.0);
+        let boxes = [
+            b(10.0, 20.0, 56.0, 38.0),
+            b(40.0, 10.0, 58.0, 56.0),
+            b(150.0, 10.0, 170.0, 20.0),
+        ];
+        let d = axis_detections(4, &boxes, &ref_from_frame, &road).unwrap();
+        assert_eq!(d.len(), 2, "the one off the road is dropped");
+        assert_eq!((d[0].x_ref_px, d[0].y_ref_px), (38.0, 29.0));
+        assert_eq!(
+            (d[0].length_px, d[0].width_px, d[0].axis_ref_rad),
+            (46.0, 18.0, 0.0)
+        );
+        assert!((d[1].axis_ref_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert!(d.iter().all(|d| d.axis_aligned && d.frame == 4));
+    }
 }

@@ -292,15 +292,18 @@ fn shape_of(dtype: &ValueType) -> Vec<i64> {
 /// The layout a model's outputs (name, shape) have, if any known one.
 pub fn detect_layout(outputs: &[(String, Vec<i64>)]) -> Option<Layout> {
     let named = |n: &str| outputs.iter().find(|(o, _)| o == n).map(|(_, s)| s.clone());
-    if let (Some(b), Some(s), Some(l)) = (named("boxes"), named("scores"), named("labels")) {
-        if b.len() == 2 && s.len() == 1 && l.len() == 1 {
-            return Some(Layout::Retinanet);
-        }
+    if let (Some(b), Some(s), Some(l)) = (named("boxes"), named("scores"), named("labels"))
+        && b.len() == 2
+        && s.len() == 1
+        && l.len() == 1
+    {
+        return Some(Layout::Retinanet);
     }
-    if let (Some(d), Some(l)) = (named("dets"), named("labels")) {
-        if d.len() == 3 && l.len() == 2 {
-            return Some(Layout::Mmdeploy);
-        }
+    if let (Some(d), Some(l)) = (named("dets"), named("labels"))
+        && d.len() == 3
+        && l.len() == 2
+    {
+        return Some(Layout::Mmdeploy);
     }
     if outputs.len() == 1 && outputs[0].1.len() == 3 {
         let s = &outputs[0].1;
@@ -534,7 +537,7 @@ impl OnnxDetector {
         let (fw, fh) = (w as f32, h as f32);
         let mut out = Vec::new();
         for r in raw {
-            if !(r[4] >= self.cfg.score_threshold) {
+            if r[4].is_nan() || r[4] < self.cfg.score_threshold {
                 continue;
             }
             let Some(class) = self.classes.get(r[5].round() as i64) else {

@@ -1,0 +1,97 @@
+//! Detection end to end on a synthetic recording: the classical detector finds the moving
+//! vehicles with tight oriented boxes, its report has the documented keys, detections
+//! round-trip through their CSV, and the training-set export labels what the truth holds.
+
+use std::path::Path;
+use urbanflow::truth::{Truth, TruthPaths};
+use urbanflow_ingest::detect::{self, DetectOptions, bench};
+use urbanflow_ingest::synth::{Codec, Scenario, SynthConfig, synthesize};
+
+fn synth(dir: &Path, scenario: &str, seed: u64, seconds: f64) -> Truth {
+    let cfg = SynthConfig {
+        scenario: Scenario::by_name(scenario).unwrap(),
+        seed,
+        seconds,
+        out_dir: dir.to_path_buf(),
+        codec: Codec::Mp4v,
+        clean: false,
+    };
+    synthesize(&cfg, |_, _| {}).unwrap().truth
+}
+
+#[test]
+fn classical_detector_finds_moving_vehicles_with_tight_boxes() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = synth(dir.path(), "four_way", 7, 8.0);
+    let opts = DetectOptions::new(truth.meta.m_per_px);
+    let run = detect::detect_video(
+        &TruthPaths::new(dir.path()).video(),
+        &opts,
+        &mut |_, _, _| {},
+    )
+    .unwrap();
+    assert_eq!(run.stabilization.alignments.len(), truth.homographies.len());
+    let report = bench::score(&truth, &run, "classical");
+    // Waiting vehicles that never move in a clip this short are part of its background
+    // (documented); the moving ones must be found.
+    assert!(
+        report.recall_moving >= 0.75,
+        "{}",
+        bench::format_table(&report)
+    );
+    assert!(report.precision >= 0.7, "{}", bench::format_table(&report));
+    assert!(report.mean_iou >= 0.75, "{}", bench::format_table(&report));
+    let json = serde_json::to_value(&report).unwrap();
+    for key in [
+        "precision",
+        "recall",
+        "recall_stopped",
+        "mean_iou",
+        "fps",
+        "per_class",
+    ] {
+        assert!(json.get(key).is_some(), "missing {key}");
+    }
+    assert!(json["per_class"].get("car").is_some());
+    // The CSV form keeps every field.
+    let mut buf = Vec::new();
+    urbanflow::detection::write_csv(&mut buf, &run.detections).unwrap();
+    assert_eq!(
+        urbanflow::detection::read_csv(&buf[..]).unwrap(),
+        run.detections
+    );
+    assert!(
+        run.detections
+            .iter()
+            .all(|d| !d.axis_aligned && d.length_px >= d.width_px)
+    );
+}
+
+#[test]
+fn training_export_labels_the_visible_vehicles() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = synth(dir.path(), "tee", 3, 2.0);
+    let out = dir.path().join("train");
+    let s = detect::export::export_from_truth(dir.path(), &out, 10).unwrap();
+    let n = truth.meta.n_frames as usize;
+    assert_eq!(s.train_images + s.val_images, n.div_ceil(10));
+    assert!(s.val_images >= 1 && s.train_images > s.val_images);
+    let visible0 = truth
+        .tracks
+        .iter()
+        .filter(|r| r.frame == 0 && r.visible == 1)
+        .count();
+    let labels = std::fs::read_to_string(out.join("train/labels/frame_000000.txt")).unwrap();
+    assert_eq!(labels.lines().count(), visible0);
+    for l in labels.lines() {
+        let v: Vec<f64> = l.split(' ').map(|x| x.parse().unwrap()).collect();
+        assert_eq!(v.len(), 5);
+        assert!(
+            v[0] < 4.0 && v[1..].iter().all(|x| (0.0..=1.0).contains(x)),
+            "{l}"
+        );
+    }
+    assert!(out.join("train/images/frame_000000.jpg").is_file());
+    let yaml = std::fs::read_to_string(out.join("data.yaml")).unwrap();
+    assert!(yaml.contains("0: car") && yaml.contains("3: bus"));
+}
