@@ -33,6 +33,8 @@ pub struct ClassicalConfig {
     pub min_area_m2: f64,
     /// A blob narrower than a truck and longer than this is split at its necks, m.
     pub split_length_m: f64,
+    /// Pieces in line with a gap under this are one vehicle, m.
+    pub join_gap_m: f64,
 }
 
 impl ClassicalConfig {
@@ -45,6 +47,7 @@ impl ClassicalConfig {
             edge_spread_px: 1.2,
             min_area_m2: 1.2,
             split_length_m: 6.6,
+            join_gap_m: 1.0,
         }
     }
 }
@@ -58,6 +61,13 @@ pub struct ClassicalDetector {
     road: Option<Vec<u8>>,
     open_kernel: Mat,
     close_kernel: Mat,
+}
+
+/// A blob: its box, its border points, and its contour while it is one piece.
+struct Blob {
+    rect: BlobBox,
+    points: Vec<Vec2>,
+    contour: Option<Vector<Point>>,
 }
 
 /// A blob's box before classification.
@@ -92,7 +102,7 @@ impl ClassicalDetector {
             )?,
             close_kernel: imgproc::get_structuring_element(
                 imgproc::MORPH_ELLIPSE,
-                Size::new(9, 9),
+                Size::new(5, 5),
                 Point::new(-1, -1),
             )?,
         })
@@ -197,13 +207,33 @@ impl ClassicalDetector {
         )?;
         let k = self.cfg.m_per_px;
         let min_area_px = self.cfg.min_area_m2 / (k * k);
-        let mut out = Vec::new();
+        // Pieces down to a fifth of the minimum: a hood cut off by a windscreen that
+        // looked like a shadow is one.
+        let mut blobs: Vec<Blob> = Vec::new();
         for contour in contours.iter() {
-            let area = imgproc::contour_area(&contour, false)?;
-            if area < min_area_px {
+            if imgproc::contour_area(&contour, false)? < min_area_px / 5.0 {
                 continue;
             }
-            let pieces = self.split(&contour, mask)?;
+            let points: Vec<Vec2> = contour
+                .iter()
+                .map(|p| Vec2::new(p.x as f64, p.y as f64))
+                .collect();
+            blobs.push(Blob {
+                rect: blob_box(&contour)?,
+                points,
+                contour: Some(contour),
+            });
+        }
+        self.merge_pieces(&mut blobs)?;
+        let mut out = Vec::new();
+        for blob in blobs {
+            if blob.rect.length * blob.rect.width * blob.rect.fill < min_area_px {
+                continue;
+            }
+            let pieces = match &blob.contour {
+                Some(c) => self.split(c, mask)?,
+                None => vec![(blob.rect, blob.points)],
+            };
             for mut piece in pieces {
                 let shrink = 2.0 * self.cfg.edge_spread_px;
                 piece.0.length = (piece.0.length - shrink).max(1.0);
@@ -215,6 +245,65 @@ impl ClassicalDetector {
             }
         }
         Ok(out)
+    }
+
+    /// Joins pieces of one vehicle: two blobs whose union is no wider than the wider of
+    /// them across its axis, with a gap along it under `join_gap_m`, and no longer than
+    /// a bus. Vehicles queued in a lane keep gaps of 1.8 m or more; vehicles side by
+    /// side make a union wider than either.
+    fn merge_pieces(&self, blobs: &mut Vec<Blob>) -> opencv::Result<()> {
+        let k = self.cfg.m_per_px;
+        let gap_px = self.cfg.join_gap_m / k;
+        loop {
+            let mut joined = None;
+            'search: for i in 0..blobs.len() {
+                for j in i + 1..blobs.len() {
+                    let (a, b) = (&blobs[i], &blobs[j]);
+                    let reach = (a.rect.length + b.rect.length) / 2.0 + gap_px;
+                    if (a.rect.center - b.rect.center).norm() > reach {
+                        continue;
+                    }
+                    let all: Vector<Point> = a
+                        .points
+                        .iter()
+                        .chain(&b.points)
+                        .map(|p| Point::new(p.x as i32, p.y as i32))
+                        .collect();
+                    let u = blob_box(&all)?;
+                    if u.length * k > 13.0 || u.width * k > 2.8 {
+                        continue;
+                    }
+                    let along = unit(u.axis);
+                    let across = Vec2::new(-along.y, along.x);
+                    let extent = |pts: &[Vec2], d: Vec2| {
+                        let (lo, hi) = pts
+                            .iter()
+                            .map(|p| p.dot(&d))
+                            .fold((f64::MAX, f64::MIN), |(l, h), v| (l.min(v), h.max(v)));
+                        hi - lo + 1.0
+                    };
+                    let wide = extent(&a.points, across).max(extent(&b.points, across));
+                    let long = extent(&a.points, along) + extent(&b.points, along);
+                    if u.width <= wide + 2.0 && u.length - long <= gap_px {
+                        joined = Some((i, j, u));
+                        break 'search;
+                    }
+                }
+            }
+            let Some((i, j, u)) = joined else {
+                return Ok(());
+            };
+            let b = blobs.swap_remove(j);
+            let a = &mut blobs[i];
+            a.points.extend(b.points);
+            let area = a.rect.length * a.rect.width * a.rect.fill
+                + b.rect.length * b.rect.width * b.rect.fill;
+            a.rect = BlobBox {
+                fill: (area / (u.length * u.width)).min(1.0),
+                ..u
+            };
+            a.contour = None;
+        }
     }
 
     fn detection(
