@@ -129,8 +129,7 @@ impl BackgroundBuilder {
 
     pub fn build(mut self) -> opencv::Result<Background> {
         let (w, h) = (self.width, self.height);
-        let first = median(&self.samples, w * h);
-        normalise_gains(&mut self.samples, &first);
+        normalise_gains(&mut self.samples);
         let (mut image, alt) = stable_states(&self.samples, w * h, &self.cfg);
         let ambiguous = open_mask(&alt, w, h, self.cfg.ambiguity_open_px)?;
         let pixels_restored = restore(&mut image, &alt, &ambiguous, w, h, &self.cfg)?;
@@ -211,63 +210,42 @@ fn differs(a: &[u8], b: &[u8], levels: u8) -> bool {
     a.iter().zip(b).any(|(&x, &y)| x.abs_diff(y) > levels)
 }
 
-/// Runs `f(first_pixel, chunk_of_out)` over the pixels in two halves on two threads.
-fn par_pixels<T: Send>(out: &mut [T], per_px: usize, f: impl Fn(usize, &mut [T]) + Sync) {
-    let n_px = out.len() / per_px;
-    let half = n_px.div_ceil(2) * per_px;
-    let (a, b) = out.split_at_mut(half.min(out.len()));
-    std::thread::scope(|s| {
-        s.spawn(|| f(0, a));
-        f(half / per_px, b);
-    });
-}
-
-/// Per-pixel, per-channel median of the valid samples (black where none is valid).
-fn median(samples: &[Vec<u8>], n_px: usize) -> Vec<u8> {
-    let mut out = vec![0u8; n_px * 3];
-    par_pixels(&mut out, 3, |p0, chunk| {
-        let mut vals: [Vec<u8>; 3] = Default::default();
-        for (i, px) in chunk.chunks_exact_mut(3).enumerate() {
-            let p = (p0 + i) * 3;
-            for v in &mut vals {
-                v.clear();
+/// Scales each sample so that its typical ratio to the samples' median is 1 (the
+/// drone's exposure drifts), from a sparse grid of pixels.
+fn normalise_gains(samples: &mut [Vec<u8>]) {
+    const STEP: usize = 37;
+    let Some(n_px) = samples.first().map(|s| s.len() / 3) else {
+        return;
+    };
+    let grid: Vec<usize> = (0..n_px).step_by(STEP).collect();
+    let mut column = Vec::with_capacity(samples.len());
+    let reference: Vec<f32> = grid
+        .iter()
+        .map(|&p| {
+            column.clear();
+            column.extend(
+                samples
+                    .iter()
+                    .map(|s| &s[p * 3..p * 3 + 3])
+                    .filter(|q| is_valid(q))
+                    .map(lum),
+            );
+            if column.is_empty() {
+                return 0.0;
             }
-            for s in samples {
-                let q = &s[p..p + 3];
-                if is_valid(q) {
-                    for c in 0..3 {
-                        vals[c].push(q[c]);
-                    }
-                }
-            }
-            if vals[0].is_empty() {
-                continue;
-            }
-            for c in 0..3 {
-                let m = vals[c].len() / 2;
-                px[c] = *vals[c].select_nth_unstable(m).1;
-            }
-            if px == [0, 0, 0] {
-                px[0] = 1;
-            }
-        }
-    });
-    out
-}
-
-/// Scales each sample so that its typical ratio to `reference` is 1 (the drone's
-/// exposure drifts), from a sparse grid of pixels.
-fn normalise_gains(samples: &mut [Vec<u8>], reference: &[u8]) {
+            let m = column.len() / 2;
+            *column.select_nth_unstable_by(m, f32::total_cmp).1
+        })
+        .collect();
     for s in samples.iter_mut() {
-        let mut ratios: Vec<f32> = s
-            .chunks_exact(3)
-            .zip(reference.chunks_exact(3))
-            .step_by(37)
-            .filter(|(a, b)| is_valid(a) && is_valid(b))
-            .filter_map(|(a, b)| {
-                let (sa, sb) = (lum(a), lum(b));
-                (sb > 40.0 && sa > 0.0).then(|| sa / sb)
+        let mut ratios: Vec<f32> = grid
+            .iter()
+            .zip(&reference)
+            .filter_map(|(&p, &r)| {
+                let a = &s[p * 3..p * 3 + 3];
+                (is_valid(a) && r > 40.0).then(|| lum(a) / r)
             })
+            .filter(|r| *r > 0.0)
             .collect();
         if ratios.len() < 50 {
             continue;
@@ -327,6 +305,21 @@ fn stable_states(samples: &[Vec<u8>], n_px: usize, cfg: &BackgroundConfig) -> (V
                     .filter(|q| is_valid(q)),
             );
             if vals.is_empty() {
+                continue;
+            }
+            // A pixel that never changes (most of the scene) is its mean.
+            let (mut lo, mut hi) = ([255u8; 3], [0u8; 3]);
+            for v in &vals {
+                for c in 0..3 {
+                    lo[c] = lo[c].min(v[c]);
+                    hi[c] = hi[c].max(v[c]);
+                }
+            }
+            if (0..3).all(|c| hi[c] - lo[c] <= stable) {
+                for c in 0..3 {
+                    let sum: u32 = vals.iter().map(|v| v[c] as u32).sum();
+                    out[c] = ((sum + vals.len() as u32 / 2) / vals.len() as u32).max(1) as u8;
+                }
                 continue;
             }
             runs.clear();

@@ -112,11 +112,6 @@ pub struct VideoDetections {
     pub times: StageTimes,
 }
 
-enum Frames {
-    Classical(ClassicalDetector),
-    Onnx(Box<onnx::OnnxDetector>),
-}
-
 /// Axis-aligned boxes in frame pixels as detections in the reference frame (the box's
 /// extent mapped there), those centred off the road dropped.
 fn axis_detections(
@@ -218,47 +213,94 @@ pub fn detect_video(
         restored_px = background.pixels_restored,
         "background built"
     );
-    let mut detector = match model.take() {
-        None => Frames::Classical(ClassicalDetector::new(
-            &background,
-            Some(&road_mask),
-            opts.classical.clone(),
-        )?),
-        Some(m) => Frames::Onnx(m),
-    };
     let mut source = FrameSource::open(video)?;
     let total = stabilization.alignments.len() as u64;
-    let (tx, rx) = std::sync::mpsc::sync_channel::<Mat>(4);
+    let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Mat)>(4);
     let decoder = std::thread::spawn(move || -> Result<(), VideoError> {
+        let mut i = 0usize;
         while let Some(f) = source.next_bgr()? {
-            if tx.send(f).is_err() {
+            if tx.send((i, f)).is_err() {
                 break;
             }
+            i += 1;
         }
         Ok(())
     });
+    let registration = |i: usize| -> Result<Option<urbanflow::geometry::Homography>> {
+        match stabilization.alignments.get(i) {
+            Some(a) if a.ok => Ok(Some(
+                a.frame_from_ref
+                    .inverse()
+                    .context("a stabilized homography is singular")?,
+            )),
+            _ => Ok(None),
+        }
+    };
     let mut detections = Vec::new();
     let mut frames_detected = 0u64;
-    for (i, frame) in rx.iter().enumerate() {
-        let Some(a) = stabilization.alignments.get(i) else {
-            break;
-        };
-        if a.ok {
-            let ref_from_frame = a
-                .frame_from_ref
-                .inverse()
-                .context("a stabilized homography is singular")?;
-            let found = match &mut detector {
-                Frames::Classical(d) => d.detect(i as u32, &frame, &ref_from_frame)?,
-                Frames::Onnx(d) => {
-                    let boxes = d.detect(&frame)?;
-                    axis_detections(i as u32, &boxes, &ref_from_frame, &road_mask)?
+    match model.take() {
+        Some(mut m) => {
+            // One session, frame after frame (ONNX Runtime uses the cores itself).
+            for (i, frame) in rx.iter() {
+                if let Some(ref_from_frame) = registration(i)? {
+                    let boxes = m.detect(&frame)?;
+                    detections.extend(axis_detections(
+                        i as u32,
+                        &boxes,
+                        &ref_from_frame,
+                        &road_mask,
+                    )?);
+                    frames_detected += 1;
                 }
-            };
-            detections.extend(found);
-            frames_detected += 1;
+                progress("detect", i as u64 + 1, total);
+            }
         }
-        progress("detect", i as u64 + 1, total);
+        None => {
+            // Two workers on alternate frames, each with its own detector.
+            let rx = std::sync::Mutex::new(rx);
+            let (out_tx, out_rx) = std::sync::mpsc::channel::<(usize, Vec<Detection>)>();
+            let result: Result<()> = std::thread::scope(|sc| {
+                let mut workers = Vec::new();
+                for _ in 0..2 {
+                    let detector = ClassicalDetector::new(
+                        &background,
+                        Some(&road_mask),
+                        opts.classical.clone(),
+                    )?;
+                    let (rx, out_tx, registration) = (&rx, out_tx.clone(), &registration);
+                    workers.push(sc.spawn(move || -> Result<()> {
+                        loop {
+                            let next = rx.lock().expect("frame queue").recv();
+                            let Ok((i, frame)) = next else {
+                                return Ok(());
+                            };
+                            let found = match registration(i)? {
+                                Some(h) => Some(detector.detect(i as u32, &frame, &h)?),
+                                None => None,
+                            };
+                            let _ = out_tx.send((i, found.unwrap_or_default()));
+                        }
+                    }));
+                }
+                drop(out_tx);
+                let mut done = 0u64;
+                for (i, found) in out_rx.iter() {
+                    if registration(i)?.is_some() {
+                        frames_detected += 1;
+                    }
+                    detections.extend(found);
+                    done += 1;
+                    progress("detect", done, total);
+                }
+                for w in workers {
+                    w.join()
+                        .map_err(|_| anyhow::anyhow!("a detector thread panicked"))??;
+                }
+                Ok(())
+            });
+            result?;
+            detections.sort_by(|a, b| a.frame.cmp(&b.frame));
+        }
     }
     decoder
         .join()
