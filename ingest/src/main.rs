@@ -152,6 +152,10 @@ enum BenchStage {
         /// Also write the background, the road mask and the detections here.
         #[arg(long)]
         save: Option<PathBuf>,
+        /// Use the truth's empty scene (background.png) as the background: the
+        /// detector measured apart from the background model.
+        #[arg(long)]
+        true_background: bool,
         #[command(flatten)]
         detector: DetectorArgs,
     },
@@ -307,12 +311,18 @@ fn run(cli: Cli) -> Result<()> {
                     truth,
                     json,
                     save,
+                    true_background,
                     detector,
                 },
         } => {
             let t = urbanflow::truth::Truth::read(&truth)?;
             let mut opts = detect::DetectOptions::new(t.meta.m_per_px);
             opts.detector = detector.choice()?;
+            if true_background {
+                let p = truth.join("background.png");
+                anyhow::ensure!(p.is_file(), "{} has no background.png", truth.display());
+                opts.background_image = Some(p);
+            }
             let mut bars = StageBars::default();
             let run = detect::detect_video(
                 &urbanflow::truth::TruthPaths::new(&truth).video(),

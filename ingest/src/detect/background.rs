@@ -148,6 +148,24 @@ impl BackgroundBuilder {
 }
 
 impl Background {
+    /// Uses the image at `path` (BGR, the reference frame's size) as the background.
+    pub fn replace_image(&mut self, path: &std::path::Path) -> anyhow::Result<()> {
+        use anyhow::Context;
+        let m = opencv::imgcodecs::imread(path, opencv::imgcodecs::IMREAD_COLOR)
+            .with_context(|| format!("reading {}", path.display()))?;
+        anyhow::ensure!(
+            m.cols() as usize == self.width && m.rows() as usize == self.height,
+            "background {} is {}x{}, the reference frame is {}x{}",
+            path.display(),
+            m.cols(),
+            m.rows(),
+            self.width,
+            self.height
+        );
+        self.image = m.data_bytes()?.to_vec();
+        Ok(())
+    }
+
     /// The image as an OpenCV BGR matrix.
     pub fn to_mat(&self) -> opencv::Result<Mat> {
         let m = Mat::from_slice(&self.image)?;

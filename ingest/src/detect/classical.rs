@@ -378,9 +378,21 @@ impl ClassicalDetector {
         let k = self.cfg.m_per_px;
         let too_long = (whole.width * k < 2.25 && whole.length * k > self.cfg.split_length_m)
             || whole.length * k > 13.5;
-        if !too_long {
+        // Wider than any vehicle: two side by side, joined by a shadow on one of them.
+        let too_wide = whole.width * k > 2.9;
+        if !too_long && !too_wide {
             return Ok(vec![(whole, pts)]);
         }
+        // Cut along the axis (queues) or across it (side by side).
+        let (dir, extent, min_piece_m) = if too_long {
+            (unit(whole.axis), whole.length, 2.8)
+        } else {
+            (
+                unit(whole.axis + std::f64::consts::FRAC_PI_2),
+                whole.width,
+                1.4,
+            )
+        };
         // Width profile along the axis from the blob's pixels.
         let rect = imgproc::bounding_rect(contour)?;
         let mut blob = Mat::new_size_with_default(rect.size(), core::CV_8UC1, Scalar::all(0.0))?;
@@ -399,9 +411,8 @@ impl ClassicalDetector {
         )?;
         let mut and = Mat::default();
         core::bitwise_and(&blob, &Mat::roi(mask, rect)?, &mut and, &core::no_array())?;
-        let dir = unit(whole.axis);
-        let half = whole.length / 2.0;
-        let n_bins = whole.length.ceil() as usize + 1;
+        let half = extent / 2.0;
+        let n_bins = extent.ceil() as usize + 1;
         let mut profile = vec![0u32; n_bins];
         let mut pixels: Vec<Vec2> = Vec::new();
         for y in 0..rect.height {
@@ -416,7 +427,7 @@ impl ClassicalDetector {
                 pixels.push(p);
             }
         }
-        let cuts = necks(&profile, (2.8 / k) as usize);
+        let cuts = necks(&profile, (min_piece_m / k) as usize);
         if cuts.is_empty() {
             return Ok(vec![(whole, pts)]);
         }

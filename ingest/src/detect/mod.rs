@@ -69,6 +69,9 @@ pub struct DetectOptions {
     pub classical: ClassicalConfig,
     /// A road mask image (reference-frame pixels); from the traffic's motion when absent.
     pub road_mask: Option<PathBuf>,
+    /// A background image to use instead of the one built from the samples (e.g. the
+    /// empty scene a generator wrote, to measure the detector apart from the background).
+    pub background_image: Option<PathBuf>,
 }
 
 impl DetectOptions {
@@ -80,6 +83,7 @@ impl DetectOptions {
             background: BackgroundConfig::default(),
             classical: ClassicalConfig::new(m_per_px),
             road_mask: None,
+            background_image: None,
         }
     }
 }
@@ -202,7 +206,10 @@ pub fn detect_video(
         |done, total| progress("stabilize", done, total),
     )?;
     let t1 = Instant::now();
-    let background = builder.build()?;
+    let mut background = builder.build()?;
+    if let Some(p) = &opts.background_image {
+        background.replace_image(p)?;
+    }
     let road_mask = match &opts.road_mask {
         Some(p) => road::from_png(p, w, h)?,
         None => road::from_motion(&background, opts.classical.m_per_px)?,
