@@ -95,3 +95,73 @@ fn training_export_labels_the_visible_vehicles() {
     let yaml = std::fs::read_to_string(out.join("data.yaml")).unwrap();
     assert!(yaml.contains("0: car") && yaml.contains("3: bus"));
 }
+
+#[test]
+fn the_detect_command_writes_detections_and_names_bad_models() {
+    let dir = tempfile::tempdir().unwrap();
+    synth(dir.path(), "tee", 4, 2.0);
+    let video = TruthPaths::new(dir.path()).video();
+    let bin = env!("CARGO_BIN_EXE_urbanflow-ingest");
+    let fixture = |n: &str| {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/fixtures")
+            .join(n)
+    };
+    let out = dir.path().join("onnx/det.csv");
+    let run = std::process::Command::new(bin)
+        .args([
+            "detect",
+            video.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args([
+            "--m-per-px",
+            "0.1",
+            "--detector",
+            fixture("yolov8.onnx").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let dets = urbanflow::detection::read_csv(std::fs::File::open(&out).unwrap()).unwrap();
+    assert!(dets.iter().all(|d| d.axis_aligned));
+    for f in ["background.png", "road_mask.png"] {
+        assert!(dir.path().join("onnx").join(f).is_file(), "{f}");
+    }
+    // A model that is not one fails at once, naming the file and the problem.
+    let bad = dir.path().join("bad.onnx");
+    std::fs::write(&bad, b"not a model").unwrap();
+    let run = std::process::Command::new(bin)
+        .args([
+            "detect",
+            video.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--m-per-px", "0.1", "--detector", bad.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        err.contains("bad.onnx") && err.contains("not an ONNX model"),
+        "{err}"
+    );
+    let run = std::process::Command::new(bin)
+        .args([
+            "detect",
+            video.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--m-per-px", "-1"])
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("--m-per-px"));
+}

@@ -550,6 +550,101 @@ fn frame_gain(warped: &[u8], background: &[u8], valid: &[u8]) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use opencv::core::Rect;
+
+    const W: i32 = 200;
+    const H: i32 = 120;
+
+    fn detector() -> ClassicalDetector {
+        let bg = Background {
+            image: vec![90; (W * H * 3) as usize],
+            width: W as usize,
+            height: H as usize,
+            n_samples: 0,
+            pixels_restored: 0,
+            foreground_counts: vec![0; (W * H) as usize],
+            valid_counts: vec![0; (W * H) as usize],
+        };
+        ClassicalDetector::new(&bg, None, ClassicalConfig::new(0.1)).unwrap()
+    }
+
+    fn mask(rects: &[(i32, i32, i32, i32)]) -> Mat {
+        let mut m =
+            Mat::new_size_with_default(Size::new(W, H), core::CV_8UC1, Scalar::all(0.0)).unwrap();
+        for &(x, y, w, h) in rects {
+            imgproc::rectangle(
+                &mut m,
+                Rect::new(x, y, w, h),
+                Scalar::all(255.0),
+                -1,
+                imgproc::LINE_8,
+                0,
+            )
+            .unwrap();
+        }
+        m
+    }
+
+    fn all_valid() -> Mat {
+        Mat::new_size_with_default(Size::new(W, H), core::CV_8UC1, Scalar::all(255.0)).unwrap()
+    }
+
+    #[test]
+    fn a_blob_becomes_a_box_of_its_size() {
+        let d = detector();
+        // A car 4.6 x 1.8 m at 0.1 m/px, blurred by the edge spread on each side.
+        let e: f64 = 1.2;
+        let (l, w) = (46.0 + 2.0 * e, 18.0 + 2.0 * e);
+        let found = d
+            .boxes(
+                0,
+                &mask(&[(50, 40, l.round() as i32, w.round() as i32)]),
+                &all_valid(),
+            )
+            .unwrap();
+        assert_eq!(found.len(), 1);
+        let b = &found[0];
+        assert!(
+            (b.length_px - 46.0).abs() < 1.0 && (b.width_px - 18.0).abs() < 1.0,
+            "{b:?}"
+        );
+        assert!(b.axis_ref_rad.abs() < 1e-6 && !b.truncated);
+        assert_eq!(b.class, VehicleClass::Car);
+    }
+
+    #[test]
+    fn a_vehicle_cut_by_the_frame_border_is_completed_and_flagged() {
+        let d = detector();
+        // 25 px of a car visible at the right border.
+        let found = d
+            .boxes(0, &mask(&[(W - 25, 50, 25, 20)]), &all_valid())
+            .unwrap();
+        assert_eq!(found.len(), 1);
+        let b = &found[0];
+        assert!(b.truncated);
+        assert!((b.length_px - 46.0).abs() < 1e-6, "{b:?}");
+        // Completed away from the border: its end stays at the border.
+        assert!(
+            (b.x_ref_px + b.length_px / 2.0 - W as f64).abs() < 2.0,
+            "{b:?}"
+        );
+    }
+
+    #[test]
+    fn touching_vehicles_are_split_and_pieces_of_one_are_joined() {
+        let d = detector();
+        // Two cars nose to tail joined by a thin bridge (a shadow that was not dropped).
+        let queue = mask(&[(10, 50, 48, 20), (58, 58, 4, 4), (62, 50, 48, 20)]);
+        assert_eq!(d.boxes(0, &queue, &all_valid()).unwrap().len(), 2);
+        // One car whose windscreen (6 px) cut it in two: one box.
+        let cut = mask(&[(10, 50, 15, 20), (31, 50, 27, 20)]);
+        let found = d.boxes(0, &cut, &all_valid()).unwrap();
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert!((found[0].length_px - 45.6).abs() < 1.5, "{:?}", found[0]);
+        // Two cars 2 m apart in one lane stay two.
+        let apart = mask(&[(10, 50, 48, 20), (78, 50, 48, 20)]);
+        assert_eq!(d.boxes(0, &apart, &all_valid()).unwrap().len(), 2);
+    }
 
     #[test]
     fn necks_split_two_touching_blobs() {
