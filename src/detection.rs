@@ -81,12 +81,13 @@ pub fn typical_size_m(class: VehicleClass) -> (f64, f64) {
     }
 }
 
-/// The class of a vehicle from its footprint, m: buses and trucks by length, vans from
-/// cars by length and width together.
+/// The class of a vehicle from its footprint, m: buses and trucks by length alone (a
+/// measured width can lose the dark window bands along a bus's sides), vans from cars by
+/// length and width together.
 pub fn class_from_size(length_m: f64, width_m: f64) -> VehicleClass {
-    if length_m >= 10.8 && width_m >= 2.2 {
+    if length_m >= 10.7 {
         VehicleClass::Bus
-    } else if length_m >= 6.7 && width_m >= 2.15 {
+    } else if length_m >= 6.6 {
         VehicleClass::Truck
     } else if length_m < 2.8 && width_m < 1.2 {
         VehicleClass::Motorcycle

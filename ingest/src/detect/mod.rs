@@ -306,7 +306,7 @@ pub fn detect_video(
                 Ok(())
             });
             result?;
-            detections.sort_by(|a, b| a.frame.cmp(&b.frame));
+            detections.sort_by_key(|d| d.frame);
         }
     }
     decoder
