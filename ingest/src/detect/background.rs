@@ -72,6 +72,10 @@ pub struct Background {
     pub foreground_counts: Vec<u16>,
     /// Per pixel, the samples in which it was inside the frame.
     pub valid_counts: Vec<u16>,
+    /// The local road colour (BGR; 0 where unknown): the mean of the unambiguous pixels
+    /// around. Where the background is far from it (a vehicle no road was ever seen
+    /// under), a frame showing this colour shows the road, not a vehicle.
+    pub road_colour: Vec<u8>,
 }
 
 impl BackgroundBuilder {
@@ -132,7 +136,21 @@ impl BackgroundBuilder {
         normalise_gains(&mut self.samples);
         let (mut image, alt) = stable_states(&self.samples, w * h, &self.cfg);
         let ambiguous = open_mask(&alt, w, h, self.cfg.ambiguity_open_px)?;
-        let pixels_restored = restore(&mut image, &alt, &ambiguous, w, h, &self.cfg)?;
+        let local = local_mean(&image, &ambiguous, w, h, self.cfg.road_window_px)?;
+        let pixels_restored = restore(&mut image, &alt, &ambiguous, &local, &self.cfg);
+        let road_colour: Vec<u8> = local
+            .chunks_exact(3)
+            .flat_map(|r| {
+                let known = r[0] >= 0.0;
+                r.iter().map(move |&v| {
+                    if known {
+                        v.round().clamp(1.0, 255.0) as u8
+                    } else {
+                        0
+                    }
+                })
+            })
+            .collect();
         let (foreground_counts, valid_counts) =
             counts(&self.samples, &image, self.cfg.differ_levels);
         Ok(Background {
@@ -143,6 +161,7 @@ impl BackgroundBuilder {
             pixels_restored,
             foreground_counts,
             valid_counts,
+            road_colour,
         })
     }
 }
@@ -426,14 +445,12 @@ fn restore(
     image: &mut [u8],
     second: &[u8],
     ambiguous: &[u8],
-    w: usize,
-    h: usize,
+    local: &[f32],
     cfg: &BackgroundConfig,
-) -> opencv::Result<usize> {
-    let local = local_mean(image, ambiguous, w, h, cfg.road_window_px)?;
+) -> usize {
     let margin = cfg.differ_levels as f32 / 2.0;
     let mut restored = 0;
-    for p in 0..w * h {
+    for p in 0..ambiguous.len() {
         if ambiguous[p] == 0 || second[p * 4 + 3] == 0 {
             continue;
         }
@@ -453,7 +470,7 @@ fn restore(
             restored += 1;
         }
     }
-    Ok(restored)
+    restored
 }
 
 /// The mean colour of the pixels without a second value in a `window` square around each

@@ -29,6 +29,9 @@ pub struct ClassicalConfig {
     /// The optics' and codec's blur widen a blob by this much on each side of the
     /// vehicle, px; boxes are shrunk by it.
     pub edge_spread_px: f64,
+    /// A changed pixel this close to the local road colour, where the background is far
+    /// from it, is the road coming back (a ghost), grey levels.
+    pub ghost_levels: f32,
     /// Blobs smaller than this are noise, m².
     pub min_area_m2: f64,
     /// A blob narrower than a truck and longer than this is split at its necks, m.
@@ -45,6 +48,7 @@ impl ClassicalConfig {
             shadow_ratio: (0.38, 0.64),
             shadow_spread: 0.12,
             edge_spread_px: 1.2,
+            ghost_levels: 12.0,
             min_area_m2: 1.2,
             split_length_m: 6.6,
             join_gap_m: 1.0,
@@ -56,6 +60,7 @@ impl ClassicalConfig {
 pub struct ClassicalDetector {
     cfg: ClassicalConfig,
     background: Vec<u8>,
+    road_colour: Vec<u8>,
     size: Size,
     /// 255 on the road (detections elsewhere are dropped).
     road: Option<Vec<u8>>,
@@ -93,6 +98,7 @@ impl ClassicalDetector {
         Ok(ClassicalDetector {
             cfg,
             background: background.image.clone(),
+            road_colour: background.road_colour.clone(),
             size,
             road,
             open_kernel: imgproc::get_structuring_element(
@@ -129,6 +135,7 @@ impl ClassicalDetector {
         let mut fg = vec![0u8; v.len()];
         let cfg = &self.cfg;
         let bg = &self.background;
+        let road_colour = &self.road_colour;
         let road = self.road.as_deref();
         let n = v.len();
         let half = n.div_ceil(2);
@@ -158,9 +165,24 @@ impl ClassicalDetector {
                 let shadow = r >= cfg.shadow_ratio.0
                     && r <= cfg.shadow_ratio.1
                     && rmax - rmin <= cfg.shadow_spread;
-                if !shadow {
-                    *o = 255;
+                if shadow {
+                    continue;
                 }
+                // A ghost: the road showing where the background holds a vehicle no
+                // road was seen under (it has left).
+                let rc = &road_colour[p * 3..p * 3 + 3];
+                if rc[0] != 0 {
+                    let (mut to_road, mut bg_to_road) = (0.0f32, 0.0f32);
+                    for c in 0..3 {
+                        let road = rc[c] as f32 * gain;
+                        to_road = to_road.max((px[c] as f32 - road).abs());
+                        bg_to_road = bg_to_road.max((bp[c] as f32 * gain - road).abs());
+                    }
+                    if to_road <= cfg.ghost_levels && bg_to_road > 2.0 * cfg.fg_levels as f32 {
+                        continue;
+                    }
+                }
+                *o = 255;
             }
         };
         std::thread::scope(|s| {
@@ -564,6 +586,7 @@ mod tests {
             pixels_restored: 0,
             foreground_counts: vec![0; (W * H) as usize],
             valid_counts: vec![0; (W * H) as usize],
+            road_colour: vec![0; (W * H * 3) as usize],
         };
         ClassicalDetector::new(&bg, None, ClassicalConfig::new(0.1)).unwrap()
     }
