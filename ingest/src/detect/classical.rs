@@ -613,6 +613,46 @@ mod tests {
     }
 
     #[test]
+    fn the_road_returning_under_a_vehicle_of_the_background_is_no_vehicle() {
+        // The background still holds a white vehicle at x 50..100 (no road was seen under
+        // it); the local road colour there is the asphalt around.
+        let mut image = vec![90u8; (W * H * 3) as usize];
+        for y in 40..60 {
+            for x in 50..100 {
+                let p = ((y * W + x) * 3) as usize;
+                image[p..p + 3].fill(230);
+            }
+        }
+        let bg = Background {
+            image,
+            width: W as usize,
+            height: H as usize,
+            n_samples: 0,
+            pixels_restored: 0,
+            foreground_counts: vec![0; (W * H) as usize],
+            valid_counts: vec![0; (W * H) as usize],
+            road_colour: vec![90; (W * H * 3) as usize],
+        };
+        let d = ClassicalDetector::new(&bg, None, ClassicalConfig::new(0.1)).unwrap();
+        // The frame: asphalt everywhere (the vehicle left), and a red car elsewhere.
+        let mut frame =
+            Mat::new_size_with_default(Size::new(W, H), core::CV_8UC3, Scalar::all(92.0)).unwrap();
+        imgproc::rectangle(
+            &mut frame,
+            Rect::new(120, 80, 48, 20),
+            Scalar::new(40.0, 40.0, 200.0, 0.0),
+            -1,
+            imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
+        let fg = d.foreground(&frame, &all_valid()).unwrap();
+        let found = d.boxes(0, &fg, &all_valid()).unwrap();
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert!((found[0].x_ref_px - 144.0).abs() < 1.5, "{:?}", found[0]);
+    }
+
+    #[test]
     fn a_blob_becomes_a_box_of_its_size() {
         let d = detector();
         // A car 4.6 x 1.8 m at 0.1 m/px, blurred by the edge spread on each side.
