@@ -38,3 +38,28 @@ pub fn points(v: &[Vec2]) -> Vector<Point2f> {
         .map(|p| Point2f::new(p.x as f32, p.y as f32))
         .collect()
 }
+
+/// A morphological operation (`imgproc::MORPH_*`) with `kernel`, zero outside the image.
+pub fn morph(src: &Mat, op: i32, kernel: &Mat) -> opencv::Result<Mat> {
+    let mut out = Mat::default();
+    opencv::imgproc::morphology_ex(
+        src,
+        &mut out,
+        op,
+        kernel,
+        opencv::core::Point::new(-1, -1),
+        1,
+        opencv::core::BORDER_CONSTANT,
+        opencv::core::Scalar::all(0.0),
+    )?;
+    Ok(out)
+}
+
+/// An elliptic structuring element `d` px across.
+pub fn disk(d: i32) -> opencv::Result<Mat> {
+    opencv::imgproc::get_structuring_element(
+        opencv::imgproc::MORPH_ELLIPSE,
+        opencv::core::Size::new(d, d),
+        opencv::core::Point::new(-1, -1),
+    )
+}

@@ -2,22 +2,12 @@
 //! vehicles with tight oriented boxes, its report has the documented keys, detections
 //! round-trip through their CSV, and the training-set export labels what the truth holds.
 
-use std::path::Path;
-use urbanflow::truth::{Truth, TruthPaths};
-use urbanflow_ingest::detect::{self, DetectOptions, bench};
-use urbanflow_ingest::synth::{Codec, Scenario, SynthConfig, synthesize};
+mod common;
 
-fn synth(dir: &Path, scenario: &str, seed: u64, seconds: f64) -> Truth {
-    let cfg = SynthConfig {
-        scenario: Scenario::by_name(scenario).unwrap(),
-        seed,
-        seconds,
-        out_dir: dir.to_path_buf(),
-        codec: Codec::Mp4v,
-        clean: false,
-    };
-    synthesize(&cfg, |_, _| {}).unwrap().truth
-}
+use common::synth;
+use std::path::Path;
+use urbanflow::truth::TruthPaths;
+use urbanflow_ingest::detect::{self, DetectOptions, bench};
 
 #[test]
 fn classical_detector_finds_moving_vehicles_with_tight_boxes() {
@@ -101,28 +91,26 @@ fn the_detect_command_writes_detections_and_names_bad_models() {
     let dir = tempfile::tempdir().unwrap();
     synth(dir.path(), "tee", 4, 2.0);
     let video = TruthPaths::new(dir.path()).video();
-    let bin = env!("CARGO_BIN_EXE_urbanflow-ingest");
     let fixture = |n: &str| {
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("tests/fixtures")
             .join(n)
     };
     let out = dir.path().join("onnx/det.csv");
-    let run = std::process::Command::new(bin)
-        .args([
-            "detect",
-            video.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .args([
-            "--m-per-px",
-            "0.1",
-            "--detector",
-            fixture("yolov8.onnx").to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let detect = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_urbanflow-ingest"))
+            .args([
+                "detect",
+                video.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let model = fixture("yolov8.onnx");
+    let run = detect(&["--m-per-px", "0.1", "--detector", model.to_str().unwrap()]);
     assert!(
         run.status.success(),
         "{}",
@@ -136,32 +124,14 @@ fn the_detect_command_writes_detections_and_names_bad_models() {
     // A model that is not one fails at once, naming the file and the problem.
     let bad = dir.path().join("bad.onnx");
     std::fs::write(&bad, b"not a model").unwrap();
-    let run = std::process::Command::new(bin)
-        .args([
-            "detect",
-            video.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .args(["--m-per-px", "0.1", "--detector", bad.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let run = detect(&["--m-per-px", "0.1", "--detector", bad.to_str().unwrap()]);
     assert!(!run.status.success());
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(
         err.contains("bad.onnx") && err.contains("not an ONNX model"),
         "{err}"
     );
-    let run = std::process::Command::new(bin)
-        .args([
-            "detect",
-            video.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .args(["--m-per-px", "-1"])
-        .output()
-        .unwrap();
+    let run = detect(&["--m-per-px", "-1"]);
     assert!(!run.status.success());
     assert!(String::from_utf8_lossy(&run.stderr).contains("--m-per-px"));
 }

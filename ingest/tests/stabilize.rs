@@ -1,27 +1,16 @@
 //! Stabilization on synthetic recordings: accuracy against the true homographies, a
 //! frame that cannot be aligned is flagged, and bad files get clear errors.
 
+mod common;
+
+use common::synth;
 use opencv::core::{Mat, Scalar, Size};
 use opencv::prelude::*;
 use opencv::videoio;
-use std::path::Path;
 use std::process::Command;
-use urbanflow::truth::{Truth, TruthPaths};
+use urbanflow::truth::TruthPaths;
 use urbanflow_ingest::stabilize::bench::{corner_error_px, sorted_corner_errors};
 use urbanflow_ingest::stabilize::{self, Method};
-use urbanflow_ingest::synth::{Codec, Scenario, SynthConfig, synthesize};
-
-fn synth(dir: &Path, scenario: &str, seed: u64, seconds: f64) -> Truth {
-    let cfg = SynthConfig {
-        scenario: Scenario::by_name(scenario).unwrap(),
-        seed,
-        seconds,
-        out_dir: dir.to_path_buf(),
-        codec: Codec::Mp4v,
-        clean: false,
-    };
-    synthesize(&cfg, |_, _| {}).unwrap().truth
-}
 
 #[test]
 fn aligns_to_a_fraction_of_a_pixel() {

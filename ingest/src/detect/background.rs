@@ -417,22 +417,7 @@ fn channel_median(values: &[[u8; 3]], scratch: &mut Vec<u8>) -> [u8; 3] {
 fn open_mask(second: &[u8], w: usize, h: usize, d: i32) -> opencv::Result<Vec<u8>> {
     let m: Vec<u8> = second.chunks_exact(4).map(|a| a[3] * 255).collect();
     let m = Mat::from_slice(&m)?.reshape(1, h as i32)?.try_clone()?;
-    let k = imgproc::get_structuring_element(
-        imgproc::MORPH_ELLIPSE,
-        Size::new(d, d),
-        Point::new(-1, -1),
-    )?;
-    let mut out = Mat::default();
-    imgproc::morphology_ex(
-        &m,
-        &mut out,
-        imgproc::MORPH_OPEN,
-        &k,
-        Point::new(-1, -1),
-        1,
-        core::BORDER_CONSTANT,
-        Scalar::all(0.0),
-    )?;
+    let out = crate::cvmat::morph(&m, imgproc::MORPH_OPEN, &crate::cvmat::disk(d)?)?;
     debug_assert_eq!(out.total(), w * h);
     Ok(out.data_bytes()?.to_vec())
 }

@@ -7,6 +7,7 @@
 //! Works in reference-frame pixels; the scale (`m_per_px`) turns sizes into classes.
 
 use super::background::{Background, frame_footprint, warp_to_reference};
+use crate::cvmat::{disk, morph};
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -106,11 +107,7 @@ impl ClassicalDetector {
                 Size::new(3, 3),
                 Point::new(-1, -1),
             )?,
-            close_kernel: imgproc::get_structuring_element(
-                imgproc::MORPH_ELLIPSE,
-                Size::new(5, 5),
-                Point::new(-1, -1),
-            )?,
+            close_kernel: disk(5)?,
         })
     }
 
@@ -192,28 +189,8 @@ impl ClassicalDetector {
         let raw = Mat::from_slice(&fg)?
             .reshape(1, self.size.height)?
             .try_clone()?;
-        let mut opened = Mat::default();
-        imgproc::morphology_ex(
-            &raw,
-            &mut opened,
-            imgproc::MORPH_OPEN,
-            &self.open_kernel,
-            Point::new(-1, -1),
-            1,
-            core::BORDER_CONSTANT,
-            Scalar::all(0.0),
-        )?;
-        let mut closed = Mat::default();
-        imgproc::morphology_ex(
-            &opened,
-            &mut closed,
-            imgproc::MORPH_CLOSE,
-            &self.close_kernel,
-            Point::new(-1, -1),
-            1,
-            core::BORDER_CONSTANT,
-            Scalar::all(0.0),
-        )?;
+        let opened = morph(&raw, imgproc::MORPH_OPEN, &self.open_kernel)?;
+        let closed = morph(&opened, imgproc::MORPH_CLOSE, &self.close_kernel)?;
         Ok(closed)
     }
 
@@ -577,17 +554,24 @@ mod tests {
     const W: i32 = 200;
     const H: i32 = 120;
 
-    fn detector() -> ClassicalDetector {
-        let bg = Background {
-            image: vec![90; (W * H * 3) as usize],
+    fn background(image: Vec<u8>, road_colour: Vec<u8>) -> Background {
+        Background {
+            image,
             width: W as usize,
             height: H as usize,
             n_samples: 0,
             pixels_restored: 0,
             foreground_counts: vec![0; (W * H) as usize],
             valid_counts: vec![0; (W * H) as usize],
-            road_colour: vec![0; (W * H * 3) as usize],
-        };
+            road_colour,
+        }
+    }
+
+    fn detector() -> ClassicalDetector {
+        let bg = background(
+            vec![90; (W * H * 3) as usize],
+            vec![0; (W * H * 3) as usize],
+        );
         ClassicalDetector::new(&bg, None, ClassicalConfig::new(0.1)).unwrap()
     }
 
@@ -623,16 +607,7 @@ mod tests {
                 image[p..p + 3].fill(230);
             }
         }
-        let bg = Background {
-            image,
-            width: W as usize,
-            height: H as usize,
-            n_samples: 0,
-            pixels_restored: 0,
-            foreground_counts: vec![0; (W * H) as usize],
-            valid_counts: vec![0; (W * H) as usize],
-            road_colour: vec![90; (W * H * 3) as usize],
-        };
+        let bg = background(image, vec![90; (W * H * 3) as usize]);
         let d = ClassicalDetector::new(&bg, None, ClassicalConfig::new(0.1)).unwrap();
         // The frame: asphalt everywhere (the vehicle left), and a red car elsewhere.
         let mut frame =

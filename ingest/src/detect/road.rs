@@ -3,8 +3,9 @@
 //! the background model's samples.
 
 use super::background::Background;
+use crate::cvmat::{disk, morph};
 use anyhow::{Context, Result, bail};
-use opencv::core::{self, Mat, Point, Scalar, Size};
+use opencv::core::{self, Mat, Scalar};
 use opencv::prelude::*;
 use opencv::{imgcodecs, imgproc};
 use std::path::Path;
@@ -24,25 +25,7 @@ pub fn from_motion(bg: &Background, m_per_px: f64) -> opencv::Result<Mat> {
         .reshape(1, bg.height as i32)?
         .try_clone()?;
     let px = |m: f64| ((m / m_per_px).round() as i32).max(1);
-    let morph = |src: &Mat, op: i32, d: i32| -> opencv::Result<Mat> {
-        let k = imgproc::get_structuring_element(
-            imgproc::MORPH_ELLIPSE,
-            Size::new(2 * d + 1, 2 * d + 1),
-            Point::new(-1, -1),
-        )?;
-        let mut out = Mat::default();
-        imgproc::morphology_ex(
-            src,
-            &mut out,
-            op,
-            &k,
-            Point::new(-1, -1),
-            1,
-            core::BORDER_CONSTANT,
-            Scalar::all(0.0),
-        )?;
-        Ok(out)
-    };
+    let morph = |src: &Mat, op: i32, r: i32| morph(src, op, &disk(2 * r + 1)?);
     let opened = morph(&raw, imgproc::MORPH_OPEN, 1)?;
     let closed = morph(&opened, imgproc::MORPH_CLOSE, px(1.0))?;
     let grown = morph(&closed, imgproc::MORPH_DILATE, px(1.5))?;
