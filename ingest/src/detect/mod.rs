@@ -265,7 +265,8 @@ pub fn detect_video(
         None => {
             // Two workers on alternate frames, each with its own detector.
             let rx = std::sync::Mutex::new(rx);
-            let (out_tx, out_rx) = std::sync::mpsc::channel::<(usize, Vec<Detection>)>();
+            // (frame, its detections; None when the frame could not be aligned)
+            let (out_tx, out_rx) = std::sync::mpsc::channel::<(usize, Option<Vec<Detection>>)>();
             let result: Result<()> = std::thread::scope(|sc| {
                 let mut workers = Vec::new();
                 for _ in 0..2 {
@@ -285,17 +286,17 @@ pub fn detect_video(
                                 Some(h) => Some(detector.detect(i as u32, &frame, &h)?),
                                 None => None,
                             };
-                            let _ = out_tx.send((i, found.unwrap_or_default()));
+                            let _ = out_tx.send((i, found));
                         }
                     }));
                 }
                 drop(out_tx);
                 let mut done = 0u64;
-                for (i, found) in out_rx.iter() {
-                    if registration(i)?.is_some() {
+                for (_, found) in out_rx.iter() {
+                    if let Some(found) = found {
                         frames_detected += 1;
+                        detections.extend(found);
                     }
-                    detections.extend(found);
                     done += 1;
                     progress("detect", done, total);
                 }
