@@ -5,6 +5,7 @@
 //! - [`geometry`]: points, angles, homographies and the world frame.
 //! - [`detection`]: oriented vehicle boxes in reference-frame pixels, as detectors report them.
 //! - [`rng`]: the deterministic generator behind every synthetic world.
+//! - [`tracking`]: tracks from detections (the assignment so far).
 //! - [`truth`]: the ground-truth folder format that synthetic recordings carry.
 //! - [`dataset`]: recordings, tracks, points and pairs as plain data.
 //! - [`store`]: the SQLite database (sqlx, migrations in `migrations/`).
@@ -14,6 +15,7 @@ pub mod detection;
 pub mod geometry;
 pub mod rng;
 pub mod store;
+pub mod tracking;
 pub mod truth;
 pub mod types;
 

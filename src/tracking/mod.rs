@@ -1,0 +1,6 @@
+//! Multi-object tracking over detections in the world frame (issue 5 builds the tracker
+//! here; the core crate keeps it free of video and model runtimes).
+//!
+//! - [`assign`]: gated minimum-cost assignment of tracks to detections.
+
+pub mod assign;
