@@ -2,5 +2,7 @@
 //! here; the core crate keeps it free of video and model runtimes).
 //!
 //! - [`assign`]: gated minimum-cost assignment of tracks to detections.
+//! - [`kalman`]: the constant-velocity filter, its gate, and the RTS smoother.
 
 pub mod assign;
+pub mod kalman;
