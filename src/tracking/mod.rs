@@ -3,6 +3,8 @@
 //!
 //! - [`assign`]: gated minimum-cost assignment of tracks to detections.
 //! - [`kalman`]: the constant-velocity filter, its gate, and the RTS smoother.
+//! - [`tracker`]: the online tracker (two-pass association, lifecycle, holding waiting vehicles).
 
 pub mod assign;
 pub mod kalman;
+pub mod tracker;
