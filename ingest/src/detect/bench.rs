@@ -7,14 +7,12 @@
 //! Visible rows (gt `visible = 1`) are what recall counts; a detection matched to a
 //! hidden or mostly-outside vehicle, or centred on one, is neither right nor wrong.
 
-use super::{DetectOptions, VideoDetections, detect_video};
-use anyhow::Result;
+use super::VideoDetections;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::path::Path;
 use urbanflow::detection::Detection;
 use urbanflow::geometry::{Vec2, WorldFromRef, box_corners, convex_iou, point_in_convex};
-use urbanflow::truth::{TrackRow, Truth, TruthPaths};
+use urbanflow::truth::{TrackRow, Truth};
 use urbanflow::types::VehicleClass;
 
 /// The IoU a detection needs to count as finding a vehicle.
@@ -64,17 +62,6 @@ pub fn truth_footprint(world: &WorldFromRef, r: &TrackRow) -> [Vec2; 4] {
         r.width_m,
     )
     .map(|p| world.ref_from_world(p))
-}
-
-/// Runs the detector on the recording's video and scores it.
-pub fn run(
-    truth_dir: &Path,
-    opts: &DetectOptions,
-    progress: super::Progress,
-) -> Result<DetectReport> {
-    let truth = Truth::read(truth_dir)?;
-    let run = detect_video(&TruthPaths::new(truth_dir).video(), opts, progress)?;
-    Ok(score(&truth, &run, &opts.detector.name()))
 }
 
 #[derive(Default)]
