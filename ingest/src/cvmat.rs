@@ -63,3 +63,14 @@ pub fn disk(d: i32) -> opencv::Result<Mat> {
         opencv::core::Point::new(-1, -1),
     )
 }
+
+/// An owned matrix of `rows` rows and `channels` channels holding `data` (row-major).
+pub fn mat_from_slice<T: opencv::core::DataType>(
+    data: &[T],
+    channels: i32,
+    rows: usize,
+) -> opencv::Result<Mat> {
+    Mat::from_slice(data)?
+        .reshape(channels, rows as i32)?
+        .try_clone()
+}

@@ -187,9 +187,7 @@ impl Background {
 
     /// The image as an OpenCV BGR matrix.
     pub fn to_mat(&self) -> opencv::Result<Mat> {
-        let m = Mat::from_slice(&self.image)?;
-        let m = m.reshape(3, self.height as i32)?;
-        m.try_clone()
+        crate::cvmat::mat_from_slice(&self.image, 3, self.height)
     }
 }
 
@@ -284,11 +282,9 @@ fn normalise_gains(samples: &mut [Vec<u8>]) {
             })
             .filter(|r| *r > 0.0)
             .collect();
-        if ratios.len() < 50 {
+        let Some(gain) = median_ratio(&mut ratios) else {
             continue;
-        }
-        let m = ratios.len() / 2;
-        let gain = *ratios.select_nth_unstable_by(m, f32::total_cmp).1;
+        };
         if (gain - 1.0).abs() < 0.005 {
             continue;
         }
@@ -305,7 +301,17 @@ fn normalise_gains(samples: &mut [Vec<u8>]) {
     }
 }
 
-fn lum(px: &[u8]) -> f32 {
+/// The median of exposure ratios taken on a sparse grid; `None` with too few of them.
+pub(super) fn median_ratio(ratios: &mut [f32]) -> Option<f32> {
+    if ratios.len() < 50 {
+        return None;
+    }
+    let m = ratios.len() / 2;
+    Some(*ratios.select_nth_unstable_by(m, f32::total_cmp).1)
+}
+
+/// The sum of a BGR pixel's channels.
+pub(super) fn lum(px: &[u8]) -> f32 {
     px[0] as f32 + px[1] as f32 + px[2] as f32
 }
 
@@ -416,7 +422,7 @@ fn channel_median(values: &[[u8; 3]], scratch: &mut Vec<u8>) -> [u8; 3] {
 /// sub-pixel jitter makes flicker.
 fn open_mask(second: &[u8], w: usize, h: usize, d: i32) -> opencv::Result<Vec<u8>> {
     let m: Vec<u8> = second.chunks_exact(4).map(|a| a[3] * 255).collect();
-    let m = Mat::from_slice(&m)?.reshape(1, h as i32)?.try_clone()?;
+    let m = crate::cvmat::mat_from_slice(&m, 1, h)?;
     let out = crate::cvmat::morph(&m, imgproc::MORPH_OPEN, &crate::cvmat::disk(d)?)?;
     debug_assert_eq!(out.total(), w * h);
     Ok(out.data_bytes()?.to_vec())
@@ -479,7 +485,7 @@ fn local_mean(
         }
     }
     let blur = |v: &[f32], ch: i32| -> opencv::Result<Vec<f32>> {
-        let m = Mat::from_slice(v)?.reshape(ch, h as i32)?.try_clone()?;
+        let m = crate::cvmat::mat_from_slice(v, ch, h)?;
         let mut out = Mat::default();
         imgproc::box_filter(
             &m,
@@ -490,11 +496,7 @@ fn local_mean(
             false,
             core::BORDER_CONSTANT,
         )?;
-        Ok(out
-            .data_bytes()?
-            .chunks_exact(4)
-            .map(|b| f32::from_ne_bytes([b[0], b[1], b[2], b[3]]))
-            .collect())
+        Ok(out.reshape(1, 1)?.data_typed::<f32>()?.to_vec())
     };
     let sum = blur(&weighted, 3)?;
     let n = blur(&weight, 1)?;

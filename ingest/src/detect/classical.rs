@@ -6,8 +6,8 @@
 //!
 //! Works in reference-frame pixels; the scale (`m_per_px`) turns sizes into classes.
 
-use super::background::{Background, frame_footprint, warp_to_reference};
-use crate::cvmat::{disk, morph};
+use super::background::{Background, frame_footprint, lum, median_ratio, warp_to_reference};
+use crate::cvmat::{disk, mat_from_slice, morph};
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -186,9 +186,7 @@ impl ClassicalDetector {
             s.spawn(|| classify(0, a));
             classify(half, b);
         });
-        let raw = Mat::from_slice(&fg)?
-            .reshape(1, self.size.height)?
-            .try_clone()?;
+        let raw = mat_from_slice(&fg, 1, self.size.height as usize)?;
         let opened = morph(&raw, imgproc::MORPH_OPEN, &self.open_kernel)?;
         let closed = morph(&opened, imgproc::MORPH_CLOSE, &self.close_kernel)?;
         Ok(closed)
@@ -534,16 +532,14 @@ fn frame_gain(warped: &[u8], background: &[u8], valid: &[u8]) -> f32 {
         .step_by(29)
         .filter(|&p| valid[p] != 0)
         .filter_map(|p| {
-            let s = |img: &[u8]| img[p * 3..p * 3 + 3].iter().map(|&v| v as f32).sum::<f32>();
-            let (a, b) = (s(warped), s(background));
+            let (a, b) = (
+                lum(&warped[p * 3..p * 3 + 3]),
+                lum(&background[p * 3..p * 3 + 3]),
+            );
             (b > 40.0 && a > 0.0).then(|| a / b)
         })
         .collect();
-    if ratios.len() < 50 {
-        return 1.0;
-    }
-    let m = ratios.len() / 2;
-    *ratios.select_nth_unstable_by(m, f32::total_cmp).1
+    median_ratio(&mut ratios).unwrap_or(1.0)
 }
 
 #[cfg(test)]

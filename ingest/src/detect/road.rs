@@ -3,7 +3,7 @@
 //! the background model's samples.
 
 use super::background::Background;
-use crate::cvmat::{disk, morph};
+use crate::cvmat::{disk, mat_from_slice, morph};
 use anyhow::{Context, Result, bail};
 use opencv::core::{self, Mat, Scalar};
 use opencv::prelude::*;
@@ -21,9 +21,7 @@ pub fn from_motion(bg: &Background, m_per_px: f64) -> opencv::Result<Mat> {
         .zip(&bg.valid_counts)
         .map(|(&f, &v)| if f >= 1 && f < v { 255 } else { 0 })
         .collect();
-    let raw = Mat::from_slice(&seen)?
-        .reshape(1, bg.height as i32)?
-        .try_clone()?;
+    let raw = mat_from_slice(&seen, 1, bg.height)?;
     let px = |m: f64| ((m / m_per_px).round() as i32).max(1);
     let morph = |src: &Mat, op: i32, r: i32| morph(src, op, &disk(2 * r + 1)?);
     let opened = morph(&raw, imgproc::MORPH_OPEN, 1)?;
