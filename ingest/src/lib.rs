@@ -5,6 +5,7 @@
 //! - [`video`]: decoding video files, with clear errors for bad ones.
 //! - [`stabilize`]: every frame registered to the reference frame.
 //! - [`detect`]: vehicles as oriented boxes, classical (background) or ONNX models.
+//! - [`track`]: the tracking bench (detections to tracks, scored against the truth).
 //! - [`ort_runtime`]: finding and loading the ONNX Runtime library.
 //! - [`cvmat`]: conversions between our geometry and OpenCV matrices.
 
@@ -13,4 +14,5 @@ pub mod detect;
 pub mod ort_runtime;
 pub mod stabilize;
 pub mod synth;
+pub mod track;
 pub mod video;

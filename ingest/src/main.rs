@@ -6,7 +6,7 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use urbanflow_ingest::detect;
+use urbanflow_ingest::{detect, track};
 use urbanflow_ingest::stabilize::{self, Method};
 use urbanflow_ingest::synth::{self, Codec, Scenario, SynthConfig};
 
@@ -156,6 +156,30 @@ enum BenchStage {
         /// detector measured apart from the background model.
         #[arg(long)]
         true_background: bool,
+        #[command(flatten)]
+        detector: DetectorArgs,
+    },
+    /// Tracking: MOTA, IDF1, identity switches and state errors, end to end from the
+    /// video (or from saved detections, or the tracker alone on noisy truth boxes).
+    Track {
+        #[arg(long)]
+        truth: PathBuf,
+        #[arg(long)]
+        json: bool,
+        /// Track these detections (a `detect --out` CSV) instead of detecting.
+        #[arg(long, conflicts_with = "tracker_only")]
+        detections: Option<PathBuf>,
+        /// The tracker alone: detections made from the truth boxes with noise, dropouts,
+        /// occlusions and false alarms.
+        #[arg(long)]
+        tracker_only: bool,
+        /// Seed of the simulated detector (with --tracker-only).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Also write the tracks (tracks.txt) and the truth (gt.txt) in the MOTChallenge
+        /// format here, and the detections when they were made.
+        #[arg(long)]
+        save: Option<PathBuf>,
         #[command(flatten)]
         detector: DetectorArgs,
     },
@@ -341,6 +365,70 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Bench {
+            stage:
+                BenchStage::Track {
+                    truth,
+                    json,
+                    detections,
+                    tracker_only,
+                    seed,
+                    save,
+                    detector,
+                },
+        } => {
+            let t = urbanflow::truth::Truth::read(&truth)?;
+            let mut opts = detect::DetectOptions::new(t.meta.m_per_px);
+            opts.detector = detector.choice()?;
+            let source = if tracker_only {
+                track::TrackSource::Simulated(urbanflow::tracking::simulate::DetectorNoise {
+                    seed,
+                    ..Default::default()
+                })
+            } else if let Some(p) = &detections {
+                track::TrackSource::Csv(p)
+            } else {
+                track::TrackSource::Video(&opts)
+            };
+            let mut bars = StageBars::default();
+            let (report, tracked) = track::run(
+                &truth,
+                source,
+                &Default::default(),
+                &mut |stage, done, total| bars.update(stage, done, total),
+            )?;
+            bars.finish();
+            if let Some(dir) = save {
+                std::fs::create_dir_all(&dir)?;
+                let world = track::world_of(&t);
+                urbanflow::tracking::mot::write_motchallenge(
+                    std::io::BufWriter::new(std::fs::File::create(dir.join("tracks.txt"))?),
+                    &tracked,
+                    &world,
+                )?;
+                let mut w = csv::Writer::from_path(dir.join("points.csv"))?;
+                for p in &tracked.points {
+                    w.serialize(PointRow::from(p))?;
+                }
+                w.flush()?;
+                let mut w = csv::Writer::from_path(dir.join("tracks.csv"))?;
+                for tr in &tracked.tracks {
+                    w.serialize(tr)?;
+                }
+                w.flush()?;
+                urbanflow::tracking::mot::write_truth_motchallenge(
+                    std::io::BufWriter::new(std::fs::File::create(dir.join("gt.txt"))?),
+                    &t.tracks,
+                    &world,
+                )?;
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", track::format_table(&report));
+            }
+            Ok(())
+        }
         Command::Detect {
             video,
             out,
@@ -403,6 +491,38 @@ fn run(cli: Cli) -> Result<()> {
                 urbanflow_ingest::ort_runtime::describe()?
             );
             Ok(())
+        }
+    }
+}
+
+/// A track point as a flat CSV row.
+#[derive(serde::Serialize)]
+struct PointRow {
+    track_id: i64,
+    frame: u32,
+    x_m: f64,
+    y_m: f64,
+    vx_mps: f64,
+    vy_mps: f64,
+    ax_mps2: f64,
+    ay_mps2: f64,
+    heading_rad: f64,
+    interpolated: u8,
+}
+
+impl From<&urbanflow::dataset::TrackPoint> for PointRow {
+    fn from(p: &urbanflow::dataset::TrackPoint) -> Self {
+        PointRow {
+            track_id: p.track_id.0,
+            frame: p.frame,
+            x_m: p.x_m,
+            y_m: p.y_m,
+            vx_mps: p.vx_mps,
+            vy_mps: p.vy_mps,
+            ax_mps2: p.ax_mps2,
+            ay_mps2: p.ay_mps2,
+            heading_rad: p.heading_rad,
+            interpolated: p.interpolated as u8,
         }
     }
 }

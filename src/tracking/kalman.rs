@@ -70,6 +70,20 @@ impl CvModel {
         }
     }
 
+    /// The belief of a vehicle held where it stands: at rest, its position as certain as
+    /// it was (at most a metre off), its velocity only known to within `speed_sd_mps`.
+    pub fn park(&self, g: &Gaussian, speed_sd_mps: f64) -> Gaussian {
+        let mut p = Matrix4::zeros();
+        p[(0, 0)] = g.p[(0, 0)].min(1.0);
+        p[(1, 1)] = g.p[(1, 1)].min(1.0);
+        p[(2, 2)] = speed_sd_mps.powi(2);
+        p[(3, 3)] = speed_sd_mps.powi(2);
+        Gaussian {
+            x: Vector4::new(g.x[0], g.x[1], 0.0, 0.0),
+            p,
+        }
+    }
+
     /// The belief `dt` seconds later.
     pub fn predict(&self, g: &Gaussian, dt: f64) -> Gaussian {
         let f = transition(dt);

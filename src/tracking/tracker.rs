@@ -29,6 +29,8 @@ pub struct TrackerConfig {
     pub standing_mps: f64,
     /// The velocity uncertainty of a new track, m/s.
     pub birth_speed_sd: f64,
+    /// The velocity uncertainty of a parked track (how fast it may pull away unseen), m/s.
+    pub parked_start_sd_mps: f64,
 }
 
 impl Default for TrackerConfig {
@@ -43,6 +45,7 @@ impl Default for TrackerConfig {
             max_lost_standing_s: 90.0,
             standing_mps: 0.5,
             birth_speed_sd: 15.0,
+            parked_start_sd_mps: 2.0,
         }
     }
 }
@@ -70,6 +73,9 @@ pub struct Track {
     pub belief: Gaussian,
     hits: u32,
     last_seen_t: f64,
+    /// Lost while standing: held where it stood, its belief frozen (a waiting vehicle
+    /// does not drift, and a belief left to grow for 30 s would take any detection).
+    parked: bool,
     /// (frame, index of the matched observation in that frame; None = coasted).
     pub history: Vec<(u32, Option<usize>)>,
 }
@@ -124,7 +130,9 @@ impl Tracker {
         self.last_t = Some(t_s);
         let model = self.cfg.model;
         for tr in &mut self.tracks {
-            tr.belief = model.predict(&tr.belief, dt);
+            if !tr.parked {
+                tr.belief = model.predict(&tr.belief, dt);
+            }
         }
         let mut taken: Vec<Option<u64>> = vec![None; obs.len()];
         let mut matched_track = vec![false; self.tracks.len()];
@@ -175,7 +183,8 @@ impl Tracker {
             }
             tr.history.push((frame, None));
             let unseen = t_s - tr.last_seen_t;
-            let limit = if tr.speed() < self.cfg.standing_mps {
+            let standing = tr.parked || tr.speed() < self.cfg.standing_mps;
+            let limit = if standing {
                 self.cfg.max_lost_standing_s
             } else {
                 self.cfg.max_lost_s
@@ -185,6 +194,10 @@ impl Tracker {
                 _ if unseen > limit => self.finish(tr),
                 _ => {
                     tr.state = TrackState::Lost;
+                    if standing && !tr.parked {
+                        tr.parked = true;
+                        tr.belief = model.park(&tr.belief, self.cfg.parked_start_sd_mps);
+                    }
                     keep.push(tr);
                 }
             }
@@ -201,6 +214,7 @@ impl Tracker {
                 belief: model.start(Vector2::new(o.x_m, o.y_m), self.cfg.birth_speed_sd),
                 hits: 1,
                 last_seen_t: t_s,
+                parked: false,
                 history: vec![(frame, Some(i))],
             });
             taken[i] = Some(id);
@@ -247,6 +261,7 @@ impl Tracker {
             tr.belief = model.update(&tr.belief, z);
             tr.hits += 1;
             tr.last_seen_t = t_s;
+            tr.parked = false;
             tr.history.push((frame, Some(i)));
             tr.state = match tr.state {
                 TrackState::Tentative if tr.hits < self.cfg.confirm_hits => TrackState::Tentative,

@@ -1,0 +1,138 @@
+//! `bench track`: stabilization, detection and tracking of a synthetic recording against
+//! its truth (MOTA, IDF1, identity switches, state errors), or the tracker alone on noisy
+//! detections made from the truth.
+
+use crate::detect::{self, DetectOptions};
+use anyhow::{Context, Result};
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+use urbanflow::detection::Detection;
+use urbanflow::geometry::{Vec2, WorldFromRef};
+use urbanflow::tracking::mot::{MotReport, evaluate};
+use urbanflow::tracking::pipeline::{Tracked, TrackingConfig, track_detections};
+use urbanflow::tracking::simulate::{DetectorNoise, detections_from_truth};
+use urbanflow::truth::{Truth, TruthPaths};
+
+/// Oriented-box IoU at which a track point finds a truth vehicle.
+pub const MATCH_IOU: f64 = 0.5;
+
+/// Where the detections that are tracked come from.
+pub enum TrackSource<'a> {
+    /// Stabilize and detect the recording's video.
+    Video(&'a DetectOptions),
+    /// Detections saved earlier (`detect --out` or `bench detect --save`).
+    Csv(&'a Path),
+    /// The truth's footprints with this noise: the tracker measured alone.
+    Simulated(DetectorNoise),
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TrackBenchReport {
+    /// "video", "csv" or "tracker-only".
+    pub mode: String,
+    pub frames: u32,
+    pub detections: usize,
+    #[serde(flatten)]
+    pub mot: MotReport,
+    /// Seconds spent detecting (stabilization included; 0 unless from the video) and
+    /// tracking with smoothing.
+    pub detect_s: f64,
+    pub track_s: f64,
+    /// Frames tracked per second (tracking and smoothing alone).
+    pub track_fps: f64,
+}
+
+/// The world frame of a truth folder.
+pub fn world_of(truth: &Truth) -> WorldFromRef {
+    WorldFromRef {
+        m_per_px: truth.meta.m_per_px,
+        center_ref_px: Vec2::new(truth.meta.center_ref_px[0], truth.meta.center_ref_px[1]),
+    }
+}
+
+/// Runs the bench: detections from `source`, tracked and scored.
+pub fn run(
+    truth_dir: &Path,
+    source: TrackSource<'_>,
+    cfg: &TrackingConfig,
+    progress: &mut dyn FnMut(&str, u64, u64),
+) -> Result<(TrackBenchReport, Tracked)> {
+    let truth = Truth::read(truth_dir)?;
+    let world = world_of(&truth);
+    let t0 = Instant::now();
+    let (mode, detections): (&str, Vec<Detection>) = match source {
+        TrackSource::Video(opts) => {
+            let run = detect::detect_video(&TruthPaths::new(truth_dir).video(), opts, progress)?;
+            ("video", run.detections)
+        }
+        TrackSource::Csv(path) => {
+            let f = std::fs::File::open(path)
+                .with_context(|| format!("cannot open detections {}", path.display()))?;
+            let d = urbanflow::detection::read_csv(f)
+                .with_context(|| format!("{} is not a detections CSV", path.display()))?;
+            ("csv", d)
+        }
+        TrackSource::Simulated(noise) => (
+            "tracker-only",
+            detections_from_truth(&truth.tracks, &world, &noise),
+        ),
+    };
+    let detect_s = if mode == "video" {
+        t0.elapsed().as_secs_f64()
+    } else {
+        0.0
+    };
+    let n_frames = truth.meta.n_frames;
+    let t1 = Instant::now();
+    let tracked = track_detections(&detections, &world, truth.meta.fps, n_frames, cfg);
+    let track_s = t1.elapsed().as_secs_f64();
+    let mot = evaluate(&truth.tracks, &tracked, truth.meta.fps, MATCH_IOU);
+    Ok((
+        TrackBenchReport {
+            mode: mode.to_string(),
+            frames: n_frames,
+            detections: detections.len(),
+            mot,
+            detect_s,
+            track_s,
+            track_fps: if track_s > 0.0 {
+                n_frames as f64 / track_s
+            } else {
+                0.0
+            },
+        },
+        tracked,
+    ))
+}
+
+/// The report as a table.
+pub fn format_table(r: &TrackBenchReport) -> String {
+    let m = &r.mot;
+    let mut s = String::new();
+    s.push_str(&format!(
+        "tracking ({}): {} frames, {} detections, {} truth tracks, {} tracks\n",
+        r.mode, r.frames, r.detections, m.truth_tracks, m.tracks
+    ));
+    s.push_str(&format!(
+        "MOTA {:.4}  IDF1 {:.4}  ID switches {}  fragmentations {}  mostly tracked {:.3}  mostly lost {:.3}\n",
+        m.mota, m.idf1, m.id_switches, m.fragmentations, m.mostly_tracked, m.mostly_lost
+    ));
+    s.push_str(&format!(
+        "{} visible truth rows: {} missed, {} false positives; mean IoU {:.3}\n",
+        m.truth_rows, m.misses, m.false_positives, m.mean_iou
+    ));
+    s.push_str(&format!(
+        "on matched rows: position RMSE {:.3} m, speed RMSE {:.3} m/s, heading RMSE {:.2} deg\n",
+        m.pos_rmse_m, m.speed_rmse_mps, m.heading_rmse_deg
+    ));
+    s.push_str(&format!(
+        "jerk RMS: raw {:.1} m/s^3, smoothed {:.2} m/s^3\n",
+        m.jerk_raw_mps3, m.jerk_smoothed_mps3
+    ));
+    s.push_str(&format!(
+        "speed: detection {:.1} s, tracking {:.2} s ({:.0} frames/s)\n",
+        r.detect_s, r.track_s, r.track_fps
+    ));
+    s
+}

@@ -1,0 +1,274 @@
+//! Detections of a whole video (reference-frame pixels) to smoothed tracks (world metres):
+//! the online tracker frame by frame, then the offline smoother over each finished track.
+
+use super::smooth::{FlowField, SmoothConfig, TrackObservation, smooth_track};
+use super::tracker::{FinishedTrack, Observation, Tracker, TrackerConfig};
+use crate::dataset::{Track, TrackPoint};
+use crate::detection::Detection;
+use crate::geometry::{Vec2, WorldFromRef};
+use crate::types::TrackId;
+
+/// Tuning of tracking and smoothing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackingConfig {
+    pub tracker: TrackerConfig,
+    pub smoother: SmoothConfig,
+    /// A gap of a standing track is impossible (the vehicle must have left) when another
+    /// track's detection came this close to where it stood, m.
+    pub gap_clearance_m: f64,
+    /// Tracks with fewer detections than this are dropped.
+    pub min_observations: usize,
+}
+
+impl Default for TrackingConfig {
+    fn default() -> Self {
+        TrackingConfig {
+            tracker: TrackerConfig::default(),
+            smoother: SmoothConfig::default(),
+            gap_clearance_m: 2.0,
+            min_observations: 10,
+        }
+    }
+}
+
+/// The tracks of a video, by id, and their points, by (track, frame).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Tracked {
+    pub tracks: Vec<Track>,
+    pub points: Vec<TrackPoint>,
+    /// Per point, the measured centre it was smoothed from (world m); `None` where the
+    /// point is interpolated.
+    pub raw: Vec<Option<[f64; 2]>>,
+}
+
+/// A detection in the world frame.
+pub fn world_observation(world: &WorldFromRef, d: &Detection) -> TrackObservation {
+    let c = world.world_from_ref(Vec2::new(d.x_ref_px, d.y_ref_px));
+    TrackObservation {
+        x_m: c.x,
+        y_m: c.y,
+        length_m: d.length_px * world.m_per_px,
+        width_m: d.width_px * world.m_per_px,
+        class: d.class,
+        score: d.score,
+        whole: !d.truncated && !d.axis_aligned,
+        // The reference image's y points down, the world's up.
+        axis_rad: (!d.axis_aligned).then_some(-d.axis_ref_rad),
+    }
+}
+
+/// Tracks `detections` (any order) over frames `0..n_frames` at `fps`.
+pub fn track_detections(
+    detections: &[Detection],
+    world: &WorldFromRef,
+    fps: f64,
+    n_frames: u32,
+    cfg: &TrackingConfig,
+) -> Tracked {
+    let mut per_frame: Vec<Vec<TrackObservation>> = vec![Vec::new(); n_frames as usize];
+    for d in detections {
+        if let Some(v) = per_frame.get_mut(d.frame as usize) {
+            v.push(world_observation(world, d));
+        }
+    }
+    let mut tracker = Tracker::new(cfg.tracker.clone());
+    for (f, obs) in per_frame.iter().enumerate() {
+        let o: Vec<Observation> = obs
+            .iter()
+            .map(|o| Observation {
+                x_m: o.x_m,
+                y_m: o.y_m,
+                score: o.score,
+            })
+            .collect();
+        tracker.step(f as u32, f as f64 / fps, &o);
+    }
+    let pieces: Vec<Vec<(u32, Option<TrackObservation>)>> =
+        split_impossible_gaps(&tracker.finish_all(), &per_frame, cfg)
+            .into_iter()
+            .filter(|p| p.iter().filter(|(_, o)| o.is_some()).count() >= cfg.min_observations)
+            .collect();
+    // Smoothed once to learn where the traffic drives, then again with that known (the
+    // heading of vehicles that only stand).
+    let mut flow = FlowField::new(1.0);
+    for (n, frames) in pieces.iter().enumerate() {
+        if let Some((_, points)) = smooth_track(TrackId(n as i64), frames, fps, &cfg.smoother, None) {
+            for p in points.iter().filter(|p| !p.interpolated && p.vx_mps.hypot(p.vy_mps) >= 3.0) {
+                flow.add(p.x_m, p.y_m, p.heading_rad);
+            }
+        }
+    }
+    let mut out = Tracked::default();
+    for (n, frames) in pieces.into_iter().enumerate() {
+        // Ids are renumbered from 1 in the order the tracks were born.
+        let id = TrackId(n as i64 + 1);
+        if let Some((track, points)) = smooth_track(id, &frames, fps, &cfg.smoother, Some(&flow)) {
+            let measured: std::collections::HashMap<u32, [f64; 2]> = frames
+                .iter()
+                .filter_map(|(f, o)| o.map(|o| (*f, [o.x_m, o.y_m])))
+                .collect();
+            out.raw
+                .extend(points.iter().map(|p| measured.get(&p.frame).copied()));
+            out.tracks.push(track);
+            out.points.extend(points);
+        }
+    }
+    out
+}
+
+/// The finished tracks as runs of (frame, observation), each cut where it went through a
+/// gap that cannot have happened: a track unseen between two sightings near one place
+/// (a vehicle standing, which the detector lost) while another track's detection came
+/// within `gap_clearance_m` of that place — two vehicles cannot stand on one spot, so
+/// the first had left and the sighting after the gap is another vehicle (the next one in
+/// the queue, say).
+fn split_impossible_gaps(
+    finished: &[FinishedTrack],
+    per_frame: &[Vec<TrackObservation>],
+    cfg: &TrackingConfig,
+) -> Vec<Vec<(u32, Option<TrackObservation>)>> {
+    // Which track took each observation.
+    let mut owner: Vec<Vec<Option<usize>>> = per_frame.iter().map(|v| vec![None; v.len()]).collect();
+    for (k, ft) in finished.iter().enumerate() {
+        for &(f, i) in &ft.frames {
+            if let Some(i) = i {
+                owner[f as usize][i] = Some(k);
+            }
+        }
+    }
+    let r2 = cfg.gap_clearance_m.powi(2);
+    let mut out = Vec::new();
+    for (k, ft) in finished.iter().enumerate() {
+        let frames: Vec<(u32, Option<TrackObservation>)> = ft
+            .frames
+            .iter()
+            .map(|&(f, i)| (f, i.map(|i| per_frame[f as usize][i])))
+            .collect();
+        let mut piece: Vec<(u32, Option<TrackObservation>)> = Vec::new();
+        let mut last_seen: Option<TrackObservation> = None;
+        let mut i = 0;
+        while i < frames.len() {
+            let (f, o) = frames[i];
+            if o.is_some() {
+                piece.push((f, o));
+                last_seen = o;
+                i += 1;
+                continue;
+            }
+            // A gap: frames[i..j] unseen, frames[j] the next sighting.
+            let j = (i..frames.len()).find(|&j| frames[j].1.is_some()).unwrap_or(frames.len());
+            let (Some(before), Some((_, Some(after)))) = (last_seen, frames.get(j).copied()) else {
+                piece.extend_from_slice(&frames[i..j]);
+                i = j;
+                continue;
+            };
+            let near = |o: &TrackObservation, p: &TrackObservation| {
+                (o.x_m - p.x_m).powi(2) + (o.y_m - p.y_m).powi(2) <= r2
+            };
+            let standing = near(&before, &after);
+            let taken_by_another = standing
+                && frames[i..j].iter().any(|&(g, _)| {
+                    per_frame[g as usize].iter().enumerate().any(|(m, o)| {
+                        owner[g as usize][m].is_some_and(|w| w != k) && near(o, &before)
+                    })
+                });
+            if taken_by_another {
+                out.push(std::mem::take(&mut piece));
+            } else {
+                piece.extend_from_slice(&frames[i..j]);
+            }
+            i = j;
+        }
+        out.push(piece);
+    }
+    out.retain(|p| !p.is_empty());
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tracking::mot::evaluate;
+    use crate::tracking::simulate::{DetectorNoise, detections_from_truth};
+    use crate::truth::TrackRow;
+    use crate::types::VehicleClass;
+
+    const FPS: f64 = 30.0;
+
+    /// A drives east, waits 20 s before the stop line and drives on; B drives north
+    /// through the junction while A waits; C waits the whole time (parked in its lane),
+    /// D drives up behind it and waits too (its motion tells which way C faces).
+    fn truth(world: &WorldFromRef) -> Vec<TrackRow> {
+        let mut rows = Vec::new();
+        let mut xa = -60.0;
+        for f in 0..(40.0 * FPS) as u32 {
+            let t = f as f64 / FPS;
+            let va = if t < 4.0 {
+                10.0
+            } else if t < 5.0 {
+                10.0 * (5.0 - t)
+            } else if t < 25.0 {
+                0.0
+            } else {
+                ((t - 25.0) * 2.0).min(10.0)
+            };
+            xa += va / FPS;
+            let mut push = |id: i64, x: f64, y: f64, h: f64, v: f64| {
+                let p = world.ref_from_world(Vec2::new(x, y));
+                rows.push(TrackRow {
+                    frame: f,
+                    track_id: id,
+                    x_ref_px: p.x,
+                    y_ref_px: p.y,
+                    x_m: x,
+                    y_m: y,
+                    heading_rad: h,
+                    speed_mps: v,
+                    length_m: 4.6,
+                    width_m: 1.9,
+                    class: VehicleClass::Car,
+                    visible: 1,
+                });
+            };
+            if xa < 60.0 {
+                push(1, xa, -1.75, 0.0, va);
+            }
+            let yb = -60.0 + 9.0 * (t - 8.0);
+            if (-60.0..60.0).contains(&yb) {
+                push(2, 1.75, yb, std::f64::consts::FRAC_PI_2, 9.0);
+            }
+            push(3, -30.0, 1.75, std::f64::consts::PI, 0.0);
+            // D comes up C's lane from the east and queues behind it.
+            let xd = (60.0 - 8.0 * t).max(-23.5);
+            let vd = if xd > -23.5 { 8.0 } else { 0.0 };
+            push(4, xd, 1.75, std::f64::consts::PI, vd);
+        }
+        rows
+    }
+
+    #[test]
+    fn the_tracker_alone_keeps_every_identity_through_noise_dropouts_and_a_wait() {
+        let world = WorldFromRef {
+            m_per_px: 0.1,
+            center_ref_px: Vec2::new(960.0, 540.0),
+        };
+        let rows = truth(&world);
+        let noise = DetectorNoise {
+            seed: 4,
+            ..Default::default()
+        };
+        let dets = detections_from_truth(&rows, &world, &noise);
+        let tracked = track_detections(&dets, &world, FPS, 1200, &TrackingConfig::default());
+        let r = evaluate(&rows, &tracked, FPS, 0.5);
+        assert_eq!(r.id_switches, 0, "{r:?}");
+        assert_eq!(tracked.tracks.len(), 4, "{r:?}");
+        assert!(r.mota >= 0.95 && r.idf1 >= 0.95, "{r:?}");
+        assert!(r.pos_rmse_m < 0.1 && r.speed_rmse_mps < 0.3, "{r:?}");
+        assert!(r.heading_rmse_deg < 3.0, "{r:?}");
+        assert!(r.jerk_smoothed_mps3 < 0.01 * r.jerk_raw_mps3, "{r:?}");
+        // Sizes come from the boxes.
+        for t in &tracked.tracks {
+            assert!((t.length_m - 4.6).abs() < 0.1 && (t.width_m - 1.9).abs() < 0.1);
+        }
+    }
+}

@@ -1,0 +1,410 @@
+//! Offline smoothing of a finished track: the Rauch–Tung–Striebel smoother over its
+//! measured centres gives position and velocity per frame, acceleration comes from the
+//! smoothed velocity, heading from the direction of travel (held while the vehicle stands,
+//! when the velocity says nothing about it), length and width from robust statistics of
+//! the whole boxes the track took. Frames without a detection are filled by the smoother
+//! and flagged as interpolated.
+
+use super::kalman::CvModel;
+use crate::dataset::{Track, TrackPoint};
+use crate::types::{TrackId, VehicleClass};
+use nalgebra::Vector2;
+use crate::geometry::wrap_angle;
+use std::collections::{BTreeMap, HashMap};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Tuning of the smoother.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmoothConfig {
+    /// The motion model of the smoother (its acceleration noise sets how much it bends).
+    pub model: CvModel,
+    /// Above this speed the direction of travel is the heading, m/s; below it the heading
+    /// is held from the nearest frame that was faster.
+    pub heading_min_mps: f64,
+    /// Acceleration is the slope of the smoothed velocity over ±this long, s.
+    pub accel_half_window_s: f64,
+}
+
+impl Default for SmoothConfig {
+    fn default() -> Self {
+        SmoothConfig {
+            model: CvModel {
+                accel_psd: 1.0,
+                meas_sd_m: 0.2,
+            },
+            heading_min_mps: 1.5,
+            accel_half_window_s: 0.4,
+        }
+    }
+}
+
+/// One detection as a track took it, in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackObservation {
+    /// Box centre, m.
+    pub x_m: f64,
+    pub y_m: f64,
+    /// Box length and width, m.
+    pub length_m: f64,
+    pub width_m: f64,
+    pub class: VehicleClass,
+    pub score: f32,
+    /// The box shows the whole vehicle (not completed at the frame border, not an
+    /// axis-aligned box whose length and width are unknown): it counts for the size.
+    pub whole: bool,
+    /// The box's long axis in the world frame (rad, modulo π); `None` when the detector
+    /// does not know it (axis-aligned boxes).
+    pub axis_rad: Option<f64>,
+}
+
+/// The median of `v` (sorted in place); `None` when empty.
+fn median(v: &mut [f64]) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
+}
+
+/// Smooths one track. `frames` runs from the first to the last frame of the track in
+/// order (frames may be skipped, e.g. where stabilization failed), with the observation
+/// the track took in each, `None` where it coasted. Returns `None` when the track has no
+/// observation at all.
+pub fn smooth_track(
+    id: TrackId,
+    frames: &[(u32, Option<TrackObservation>)],
+    fps: f64,
+    cfg: &SmoothConfig,
+    flow: Option<&FlowField>,
+) -> Option<(Track, Vec<TrackPoint>)> {
+    let seen: Vec<&TrackObservation> = frames.iter().filter_map(|(_, o)| o.as_ref()).collect();
+    if seen.is_empty() {
+        return None;
+    }
+    // Every frame from the first to the last, so that the gaps are filled frame by frame.
+    let (first, last) = (frames[0].0, frames[frames.len() - 1].0);
+    let by_frame: BTreeMap<u32, &TrackObservation> = frames
+        .iter()
+        .filter_map(|(f, o)| o.as_ref().map(|o| (*f, o)))
+        .collect();
+    let all: Vec<u32> = (first..=last).collect();
+    let t: Vec<f64> = all.iter().map(|&f| f as f64 / fps).collect();
+    let z: Vec<Option<Vector2<f64>>> = all
+        .iter()
+        .map(|f| by_frame.get(f).map(|o| Vector2::new(o.x_m, o.y_m)))
+        .collect();
+    let states = cfg.model.filter_smooth(&t, &z, 15.0);
+
+    let n = all.len();
+    let half = ((cfg.accel_half_window_s * fps).round() as usize).max(1);
+    let vel: Vec<Vector2<f64>> = states.iter().map(|g| Vector2::new(g.x[2], g.x[3])).collect();
+    let acc: Vec<Vector2<f64>> = (0..n)
+        .map(|i| {
+            let a = i.saturating_sub(half);
+            let b = (i + half).min(n - 1);
+            if b == a {
+                Vector2::zeros()
+            } else {
+                (vel[b] - vel[a]) / (t[b] - t[a])
+            }
+        })
+        .collect();
+    let pos: Vec<Vector2<f64>> = states.iter().map(|g| Vector2::new(g.x[0], g.x[1])).collect();
+    // Box axes that say something: whole, clearly longer than wide.
+    let axes: Vec<Option<f64>> = all
+        .iter()
+        .map(|f| {
+            by_frame
+                .get(f)
+                .filter(|o| o.whole && o.length_m > 1.5 * o.width_m)
+                .and_then(|o| o.axis_rad)
+        })
+        .collect();
+    let heading = headings(&pos, &vel, &axes, fps, cfg.heading_min_mps, flow);
+
+    let (length_m, width_m) = robust_size(&seen);
+    let class = vote_class(&seen);
+    let track = Track {
+        track_id: id,
+        class,
+        length_m,
+        width_m,
+        first_frame: first,
+        last_frame: last,
+        maneuver: None,
+        entry_section: None,
+        exit_section: None,
+    };
+    let points = (0..n)
+        .map(|i| TrackPoint {
+            track_id: id,
+            frame: all[i],
+            x_m: states[i].x[0],
+            y_m: states[i].x[1],
+            vx_mps: vel[i].x,
+            vy_mps: vel[i].y,
+            ax_mps2: acc[i].x,
+            ay_mps2: acc[i].y,
+            heading_rad: heading[i],
+            road: None,
+            interpolated: z[i].is_none(),
+        })
+        .collect();
+    Some((track, points))
+}
+
+/// Where the traffic goes: the mean direction of travel of moving vehicles on a grid of
+/// the world frame. A vehicle that stands the whole time its track is known tells its
+/// axis but not which end is the front; the vehicles that drove over the same spot do.
+#[derive(Debug, Clone, Default)]
+pub struct FlowField {
+    cell_m: f64,
+    cells: HashMap<(i64, i64), (Vector2<f64>, u32)>,
+}
+
+impl FlowField {
+    pub fn new(cell_m: f64) -> Self {
+        FlowField {
+            cell_m,
+            cells: HashMap::new(),
+        }
+    }
+
+    fn cell(&self, x: f64, y: f64) -> (i64, i64) {
+        (
+            (x / self.cell_m).floor() as i64,
+            (y / self.cell_m).floor() as i64,
+        )
+    }
+
+    /// Adds a vehicle at (x, y) m driving towards `heading_rad`.
+    pub fn add(&mut self, x: f64, y: f64, heading_rad: f64) {
+        let c = self.cell(x, y);
+        let e = self.cells.entry(c).or_insert((Vector2::zeros(), 0));
+        e.0 += Vector2::new(heading_rad.cos(), heading_rad.sin());
+        e.1 += 1;
+    }
+
+    /// Which way along `axis` (rad, modulo π) the lane through (x, y) drives: the traffic
+    /// in the cells up to 20 m ahead and behind on that line, counting only what drives
+    /// along it (not the crossing traffic, nor the opposite lane beside it). `None` when
+    /// too few vehicles drove there.
+    pub fn along(&self, x: f64, y: f64, axis: f64) -> Option<f64> {
+        let u = Vector2::new(axis.cos(), axis.sin());
+        let (mut sum, mut n) = (0.0, 0u32);
+        let steps = (20.0 / self.cell_m).round() as i64;
+        let mut seen = std::collections::HashSet::new();
+        for k in -steps..=steps {
+            let p = Vector2::new(x, y) + u * (k as f64 * self.cell_m);
+            let c = self.cell(p.x, p.y);
+            if !seen.insert(c) {
+                continue;
+            }
+            if let Some((v, m)) = self.cells.get(&c) {
+                let along = v.dot(&u);
+                if along.abs() > 0.9 * v.norm() {
+                    sum += along;
+                    n += m;
+                }
+            }
+        }
+        (n >= 5 && sum.abs() >= 0.5 * n as f64).then(|| if sum >= 0.0 { axis } else { wrap_angle(axis + PI) })
+    }
+}
+
+/// The angle of `a` or `a + π` nearer to `reference`.
+fn orient_towards(axis: f64, reference: f64) -> f64 {
+    if wrap_angle(axis - reference).abs() <= FRAC_PI_2 {
+        wrap_angle(axis)
+    } else {
+        wrap_angle(axis + PI)
+    }
+}
+
+/// The mean of axes (angles modulo π), `None` when there are none.
+fn mean_axis(axes: impl Iterator<Item = f64>) -> Option<f64> {
+    let (mut c, mut s, mut n) = (0.0, 0.0, 0);
+    for a in axes {
+        c += (2.0 * a).cos();
+        s += (2.0 * a).sin();
+        n += 1;
+    }
+    (n > 0).then(|| 0.5 * s.atan2(c))
+}
+
+/// Heading per frame. Where the track really goes somewhere it is the direction of
+/// travel: the smoothed velocity, where the smoothed centre moved at least `min_mps` on
+/// average over the second around the frame and the two agree (detections that flicker
+/// between a whole and a partial box make a standing vehicle's velocity wander, never its
+/// displacement over a second). Through a stretch without one (standing, creeping) it is
+/// the mean axis of the boxes seen there, pointed the way the track drove before (after,
+/// at the start) or, for a track that never drives, the way it crept overall or else
+/// the way the traffic in its lane drives (`flow`); without boxes, the heading held from
+/// before (after).
+fn headings(
+    pos: &[Vector2<f64>],
+    vel: &[Vector2<f64>],
+    axes: &[Option<f64>],
+    fps: f64,
+    min_mps: f64,
+    flow: Option<&FlowField>,
+) -> Vec<f64> {
+    let n = pos.len();
+    let half = ((0.5 * fps).round() as usize).max(1);
+    let dir: Vec<Option<f64>> = (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(half), (i + half).min(n - 1));
+            if b == a {
+                return None;
+            }
+            let disp = pos[b] - pos[a];
+            let mean_speed = disp.norm() * fps / (b - a) as f64;
+            if mean_speed < min_mps {
+                return None;
+            }
+            let v = vel[i];
+            let agree = v.norm() >= min_mps && v.dot(&disp) > 0.7 * v.norm() * disp.norm();
+            let d = if agree { v } else { disp };
+            Some(d.y.atan2(d.x))
+        })
+        .collect();
+    let mut out = vec![0.0; n];
+    let mut i = 0;
+    while i < n {
+        if let Some(h) = dir[i] {
+            out[i] = h;
+            i += 1;
+            continue;
+        }
+        let j = (i..n).find(|&j| dir[j].is_some()).unwrap_or(n);
+        let held = if i > 0 { Some(out[i - 1]) } else { dir.get(j).copied().flatten() };
+        let mid = pos[(i + j) / 2];
+        let axis = mean_axis(axes[i..j].iter().flatten().copied());
+        let h = match (axis, held) {
+            (Some(a), Some(r)) => orient_towards(a, r),
+            (Some(a), None) => {
+                let drift = pos[n - 1] - pos[0];
+                if drift.norm() >= 1.0 {
+                    orient_towards(a, drift.y.atan2(drift.x))
+                } else {
+                    flow.and_then(|f| f.along(mid.x, mid.y, a)).unwrap_or(a)
+                }
+            }
+            (None, Some(r)) => r,
+            (None, None) => {
+                let s = pos[n - 1] - pos[0];
+                s.y.atan2(s.x)
+            }
+        };
+        out[i..j].fill(h);
+        i = j;
+    }
+    out
+}
+
+/// Length and width, m: medians over the whole boxes (all boxes when none is whole).
+fn robust_size(seen: &[&TrackObservation]) -> (f64, f64) {
+    let whole: Vec<&&TrackObservation> = seen.iter().filter(|o| o.whole).collect();
+    let pick: Vec<&TrackObservation> = if whole.is_empty() {
+        seen.to_vec()
+    } else {
+        whole.into_iter().copied().collect()
+    };
+    let mut l: Vec<f64> = pick.iter().map(|o| o.length_m).collect();
+    let mut w: Vec<f64> = pick.iter().map(|o| o.width_m).collect();
+    (
+        median(&mut l).unwrap_or(4.5),
+        median(&mut w).unwrap_or(1.8),
+    )
+}
+
+/// The class the track's detections gave most weight (summed score).
+fn vote_class(seen: &[&TrackObservation]) -> VehicleClass {
+    let mut votes: BTreeMap<VehicleClass, f64> = BTreeMap::new();
+    for o in seen {
+        *votes.entry(o.class).or_default() += o.score as f64;
+    }
+    votes
+        .into_iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(c, _)| c)
+        .unwrap_or(VehicleClass::Car)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SimRng;
+
+    fn ob(x: f64, y: f64, length_m: f64) -> TrackObservation {
+        TrackObservation {
+            x_m: x,
+            y_m: y,
+            length_m,
+            width_m: 1.8,
+            class: VehicleClass::Car,
+            score: 0.9,
+            whole: true,
+            axis_rad: Some(0.0),
+        }
+    }
+
+    #[test]
+    fn a_drive_with_a_gap_is_smooth_filled_and_flagged() {
+        let fps = 30.0;
+        let mut rng = SimRng::new(5);
+        // 10 m/s along +y; no detection in frames 40..55.
+        let frames: Vec<(u32, Option<TrackObservation>)> = (0..120u32)
+            .map(|f| {
+                let y = 10.0 * f as f64 / fps;
+                let o = (!(40..55).contains(&f))
+                    .then(|| ob(rng.gauss(0.0, 0.2), y + rng.gauss(0.0, 0.2), 4.5));
+                (f, o)
+            })
+            .collect();
+        let (track, pts) = smooth_track(TrackId(3), &frames, fps, &SmoothConfig::default(), None)
+            .expect("a track");
+        assert_eq!(pts.len(), 120);
+        assert_eq!(track.first_frame, 0);
+        assert_eq!(track.last_frame, 119);
+        assert!(pts[45].interpolated && !pts[30].interpolated);
+        let err: f64 = pts[15..105]
+            .iter()
+            .map(|p| p.x_m.powi(2) + (p.y_m - 10.0 * p.frame as f64 / fps).powi(2))
+            .sum::<f64>()
+            / 90.0;
+        assert!(err.sqrt() < 0.12, "rmse {}", err.sqrt());
+        for p in &pts[15..105] {
+            assert!((p.heading_rad - std::f64::consts::FRAC_PI_2).abs() < 0.05);
+            assert!(p.ax_mps2.abs() < 1.0 && p.ay_mps2.abs() < 1.0, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn heading_is_held_through_a_stop_and_size_ignores_partial_boxes() {
+        let fps = 10.0;
+        // East at 5 m/s for 2 s, standing 5 s, east again.
+        let mut x = 0.0;
+        let frames: Vec<(u32, Option<TrackObservation>)> = (0..100u32)
+            .map(|f| {
+                let t = f as f64 / fps;
+                let v = if !(2.0..7.0).contains(&t) { 5.0 } else { 0.0 };
+                x += v / fps;
+                let mut o = ob(x, 0.0, if f % 5 == 0 { 2.0 } else { 4.4 });
+                o.whole = f % 5 != 0;
+                (f, Some(o))
+            })
+            .collect();
+        let (track, pts) =
+            smooth_track(TrackId(1), &frames, fps, &SmoothConfig::default(), None).unwrap();
+        assert!((track.length_m - 4.4).abs() < 1e-9);
+        for p in &pts {
+            assert!(p.heading_rad.abs() < 0.1, "{p:?}");
+        }
+    }
+}
