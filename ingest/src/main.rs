@@ -6,9 +6,9 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use urbanflow_ingest::{detect, track};
 use urbanflow_ingest::stabilize::{self, Method};
 use urbanflow_ingest::synth::{self, Codec, Scenario, SynthConfig};
+use urbanflow_ingest::{detect, track};
 
 #[derive(Parser)]
 #[command(name = "urbanflow-ingest", version, about = "UrbanFlow ingest worker")]

@@ -85,7 +85,14 @@ fn the_tracker_only_bench_reports_the_documented_keys_and_files() {
     assert!(save.join("points.csv").is_file() && save.join("tracks.csv").is_file());
     // Detections and the tracker alone are exclusive.
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_urbanflow-ingest"))
-        .args(["bench", "track", "--tracker-only", "--detections", "x.csv", "--truth"])
+        .args([
+            "bench",
+            "track",
+            "--tracker-only",
+            "--detections",
+            "x.csv",
+            "--truth",
+        ])
         .arg(dir.path())
         .output()
         .unwrap();

@@ -17,7 +17,7 @@ impl Default for CvModel {
     fn default() -> Self {
         CvModel {
             accel_psd: 4.0,
-            meas_sd_m: 0.2,
+            meas_sd_m: 0.5,
         }
     }
 }

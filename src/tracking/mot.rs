@@ -70,7 +70,11 @@ fn iou_if_near(a: &[Vec2; 4], ac: Vec2, b: &[Vec2; 4], bc: Vec2, reach: f64) -> 
 }
 
 fn rms(sum_sq: f64, n: usize) -> f64 {
-    if n == 0 { 0.0 } else { (sum_sq / n as f64).sqrt() }
+    if n == 0 {
+        0.0
+    } else {
+        (sum_sq / n as f64).sqrt()
+    }
 }
 
 /// Evaluates `tracked` against the truth rows of a recording at `fps`.
@@ -287,7 +291,14 @@ fn jerks(tracked: &Tracked, fps: f64) -> (f64, f64) {
         let same_track = w.iter().all(|p| p.track_id == w[0].track_id);
         let consecutive = w.windows(2).all(|a| a[1].frame == a[0].frame + 1);
         let raws: Option<Vec<Vec2>> = (i - 3..=i)
-            .map(|k| tracked.raw.get(k).copied().flatten().map(|r| Vec2::new(r[0], r[1])))
+            .map(|k| {
+                tracked
+                    .raw
+                    .get(k)
+                    .copied()
+                    .flatten()
+                    .map(|r| Vec2::new(r[0], r[1]))
+            })
             .collect();
         let (true, true, Some(r)) = (same_track, consecutive, raws) else {
             continue;
@@ -453,7 +464,10 @@ mod tests {
     fn perfect_tracks_score_one() {
         let rows = truth();
         let r = evaluate(&rows, &tracked(&rows, |id, _| Some(id)), 30.0, 0.5);
-        assert!((r.mota - 1.0).abs() < 1e-12 && (r.idf1 - 1.0).abs() < 1e-12, "{r:?}");
+        assert!(
+            (r.mota - 1.0).abs() < 1e-12 && (r.idf1 - 1.0).abs() < 1e-12,
+            "{r:?}"
+        );
         assert_eq!((r.id_switches, r.fragmentations, r.misses), (0, 0, 0));
         assert!((r.pos_rmse_m - 0.1).abs() < 1e-9);
         assert!(r.mostly_tracked == 1.0);
@@ -479,7 +493,9 @@ mod tests {
         let rows = truth();
         let r = evaluate(
             &rows,
-            &tracked(&rows, |id, f| (id == 2 || !(40..50).contains(&f)).then_some(id)),
+            &tracked(&rows, |id, f| {
+                (id == 2 || !(40..50).contains(&f)).then_some(id)
+            }),
             30.0,
             0.5,
         );
@@ -516,6 +532,9 @@ mod tests {
         assert_eq!(f.len(), 10);
         assert_eq!((f[0], f[1]), (1.0, 1.0));
         // 4.5 m x 1.8 m heading east at 0.1 m/px: a 45 x 18 px box.
-        assert!((f[4] - 45.0).abs() < 0.01 && (f[5] - 18.0).abs() < 0.01, "{lines:?}");
+        assert!(
+            (f[4] - 45.0).abs() < 0.01 && (f[5] - 18.0).abs() < 0.01,
+            "{lines:?}"
+        );
     }
 }

@@ -79,6 +79,7 @@ pub fn track_detections(
                 x_m: o.x_m,
                 y_m: o.y_m,
                 score: o.score,
+                length_m: o.whole.then_some(o.length_m),
             })
             .collect();
         tracker.step(f as u32, f as f64 / fps, &o);
@@ -92,8 +93,12 @@ pub fn track_detections(
     // heading of vehicles that only stand).
     let mut flow = FlowField::new(1.0);
     for (n, frames) in pieces.iter().enumerate() {
-        if let Some((_, points)) = smooth_track(TrackId(n as i64), frames, fps, &cfg.smoother, None) {
-            for p in points.iter().filter(|p| !p.interpolated && p.vx_mps.hypot(p.vy_mps) >= 3.0) {
+        if let Some((_, points)) = smooth_track(TrackId(n as i64), frames, fps, &cfg.smoother, None)
+        {
+            for p in points
+                .iter()
+                .filter(|p| !p.interpolated && p.vx_mps.hypot(p.vy_mps) >= 3.0)
+            {
                 flow.add(p.x_m, p.y_m, p.heading_rad);
             }
         }
@@ -128,7 +133,8 @@ fn split_impossible_gaps(
     cfg: &TrackingConfig,
 ) -> Vec<Vec<(u32, Option<TrackObservation>)>> {
     // Which track took each observation.
-    let mut owner: Vec<Vec<Option<usize>>> = per_frame.iter().map(|v| vec![None; v.len()]).collect();
+    let mut owner: Vec<Vec<Option<usize>>> =
+        per_frame.iter().map(|v| vec![None; v.len()]).collect();
     for (k, ft) in finished.iter().enumerate() {
         for &(f, i) in &ft.frames {
             if let Some(i) = i {
@@ -156,7 +162,9 @@ fn split_impossible_gaps(
                 continue;
             }
             // A gap: frames[i..j] unseen, frames[j] the next sighting.
-            let j = (i..frames.len()).find(|&j| frames[j].1.is_some()).unwrap_or(frames.len());
+            let j = (i..frames.len())
+                .find(|&j| frames[j].1.is_some())
+                .unwrap_or(frames.len());
             let (Some(before), Some((_, Some(after)))) = (last_seen, frames.get(j).copied()) else {
                 piece.extend_from_slice(&frames[i..j]);
                 i = j;

@@ -7,9 +7,9 @@
 
 use super::kalman::CvModel;
 use crate::dataset::{Track, TrackPoint};
+use crate::geometry::wrap_angle;
 use crate::types::{TrackId, VehicleClass};
 use nalgebra::Vector2;
-use crate::geometry::wrap_angle;
 use std::collections::{BTreeMap, HashMap};
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -102,7 +102,10 @@ pub fn smooth_track(
 
     let n = all.len();
     let half = ((cfg.accel_half_window_s * fps).round() as usize).max(1);
-    let vel: Vec<Vector2<f64>> = states.iter().map(|g| Vector2::new(g.x[2], g.x[3])).collect();
+    let vel: Vec<Vector2<f64>> = states
+        .iter()
+        .map(|g| Vector2::new(g.x[2], g.x[3]))
+        .collect();
     let acc: Vec<Vector2<f64>> = (0..n)
         .map(|i| {
             let a = i.saturating_sub(half);
@@ -114,7 +117,10 @@ pub fn smooth_track(
             }
         })
         .collect();
-    let pos: Vec<Vector2<f64>> = states.iter().map(|g| Vector2::new(g.x[0], g.x[1])).collect();
+    let pos: Vec<Vector2<f64>> = states
+        .iter()
+        .map(|g| Vector2::new(g.x[0], g.x[1]))
+        .collect();
     // Box axes that say something: whole, clearly longer than wide.
     let axes: Vec<Option<f64>> = all
         .iter()
@@ -213,7 +219,13 @@ impl FlowField {
                 }
             }
         }
-        (n >= 5 && sum.abs() >= 0.5 * n as f64).then(|| if sum >= 0.0 { axis } else { wrap_angle(axis + PI) })
+        (n >= 5 && sum.abs() >= 0.5 * n as f64).then(|| {
+            if sum >= 0.0 {
+                axis
+            } else {
+                wrap_angle(axis + PI)
+            }
+        })
     }
 }
 
@@ -282,7 +294,11 @@ fn headings(
             continue;
         }
         let j = (i..n).find(|&j| dir[j].is_some()).unwrap_or(n);
-        let held = if i > 0 { Some(out[i - 1]) } else { dir.get(j).copied().flatten() };
+        let held = if i > 0 {
+            Some(out[i - 1])
+        } else {
+            dir.get(j).copied().flatten()
+        };
         let mid = pos[(i + j) / 2];
         let axis = mean_axis(axes[i..j].iter().flatten().copied());
         let h = match (axis, held) {
@@ -317,10 +333,7 @@ fn robust_size(seen: &[&TrackObservation]) -> (f64, f64) {
     };
     let mut l: Vec<f64> = pick.iter().map(|o| o.length_m).collect();
     let mut w: Vec<f64> = pick.iter().map(|o| o.width_m).collect();
-    (
-        median(&mut l).unwrap_or(4.5),
-        median(&mut w).unwrap_or(1.8),
-    )
+    (median(&mut l).unwrap_or(4.5), median(&mut w).unwrap_or(1.8))
 }
 
 /// The class the track's detections gave most weight (summed score).

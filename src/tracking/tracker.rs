@@ -31,6 +31,11 @@ pub struct TrackerConfig {
     pub birth_speed_sd: f64,
     /// The velocity uncertainty of a parked track (how fast it may pull away unseen), m/s.
     pub parked_start_sd_mps: f64,
+    /// Cost of a length unlike the track's, per (ln ratio)²: a box twice as long as the
+    /// vehicle (two vehicles merged in a queue) costs 0.48 × this, beyond the gate at 40.
+    pub size_weight: f64,
+    /// Whole boxes a track needs before its length counts.
+    pub size_min_samples: usize,
 }
 
 impl Default for TrackerConfig {
@@ -46,6 +51,8 @@ impl Default for TrackerConfig {
             standing_mps: 0.5,
             birth_speed_sd: 15.0,
             parked_start_sd_mps: 2.0,
+            size_weight: 40.0,
+            size_min_samples: 5,
         }
     }
 }
@@ -56,6 +63,9 @@ pub struct Observation {
     pub x_m: f64,
     pub y_m: f64,
     pub score: f32,
+    /// The box's length, m, when it shows the whole vehicle (`None`: unknown, e.g. an
+    /// axis-aligned box or one cut by the frame border).
+    pub length_m: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -76,6 +86,8 @@ pub struct Track {
     /// Lost while standing: held where it stood, its belief frozen (a waiting vehicle
     /// does not drift, and a belief left to grow for 30 s would take any detection).
     parked: bool,
+    /// The lengths of the last whole boxes it took, m.
+    lengths: Vec<f64>,
     /// (frame, index of the matched observation in that frame; None = coasted).
     pub history: Vec<(u32, Option<usize>)>,
 }
@@ -86,6 +98,15 @@ impl Track {
     }
     pub fn speed(&self) -> f64 {
         Vector2::new(self.belief.x[2], self.belief.x[3]).norm()
+    }
+    /// The median length of its recent whole boxes, once it has `min` of them.
+    fn typical_length(&self, min: usize) -> Option<f64> {
+        if self.lengths.len() < min.max(1) {
+            return None;
+        }
+        let mut l = self.lengths.clone();
+        l.sort_by(f64::total_cmp);
+        Some(l[l.len() / 2])
     }
 }
 
@@ -215,6 +236,7 @@ impl Tracker {
                 hits: 1,
                 last_seen_t: t_s,
                 parked: false,
+                lengths: o.length_m.into_iter().collect(),
                 history: vec![(frame, Some(i))],
             });
             taken[i] = Some(id);
@@ -246,9 +268,16 @@ impl Tracker {
         let model = self.cfg.model;
         let mut cost = Vec::with_capacity(tracks.len() * cands.len());
         for &k in tracks {
+            let length = self.tracks[k].typical_length(self.cfg.size_min_samples);
             for &i in &cands {
                 let z = Vector2::new(obs[i].x_m, obs[i].y_m);
-                cost.push(model.mahalanobis2(&self.tracks[k].belief, z));
+                let size_cost = match (length, obs[i].length_m) {
+                    (Some(a), Some(b)) if a > 0.0 && b > 0.0 => {
+                        self.cfg.size_weight * (b / a).ln().powi(2)
+                    }
+                    _ => 0.0,
+                };
+                cost.push(model.mahalanobis2(&self.tracks[k].belief, z) + size_cost);
             }
         }
         let pairs = assign(&cost, tracks.len(), cands.len(), self.cfg.gate);
@@ -262,6 +291,12 @@ impl Tracker {
             tr.hits += 1;
             tr.last_seen_t = t_s;
             tr.parked = false;
+            if let Some(l) = obs[i].length_m {
+                if tr.lengths.len() >= 30 {
+                    tr.lengths.remove(0);
+                }
+                tr.lengths.push(l);
+            }
             tr.history.push((frame, Some(i)));
             tr.state = match tr.state {
                 TrackState::Tentative if tr.hits < self.cfg.confirm_hits => TrackState::Tentative,
@@ -322,6 +357,7 @@ mod tests {
             x_m: x,
             y_m: y,
             score: 0.9,
+            length_m: Some(4.5),
         }
     }
 
@@ -421,6 +457,7 @@ mod tests {
             x_m: -50.0,
             y_m: 0.0,
             score: 0.3,
+            length_m: None,
         });
         // ...but keeps an existing one going.
         frames[70][0].score = 0.3;
