@@ -4,8 +4,10 @@
 //! - [`types`]: identifiers, maneuvers, pair kinds, vehicle classes.
 //! - [`geometry`]: points, angles, homographies and the world frame.
 //! - [`detection`]: oriented vehicle boxes in reference-frame pixels, as detectors report them.
+//! - [`site`]: the site model (arms, lanes, stop lines) and road coordinates.
+//! - [`labels`]: maneuvers and interacting pairs (conflict point, first through, PET).
 //! - [`rng`]: the deterministic generator behind every synthetic world.
-//! - [`tracking`]: tracks from detections (the assignment so far).
+//! - [`tracking`]: detections to smoothed tracks, and their evaluation.
 //! - [`truth`]: the ground-truth folder format that synthetic recordings carry.
 //! - [`dataset`]: recordings, tracks, points and pairs as plain data.
 //! - [`store`]: the SQLite database (sqlx, migrations in `migrations/`).
@@ -13,7 +15,9 @@
 pub mod dataset;
 pub mod detection;
 pub mod geometry;
+pub mod labels;
 pub mod rng;
+pub mod site;
 pub mod store;
 pub mod tracking;
 pub mod truth;

@@ -195,20 +195,7 @@ pub struct Layout {
     pub r_far: f64,
 }
 
-/// Classifies a movement by the turn from the entry's travel direction to the exit arm.
-pub fn maneuver_between(entry_heading_rad: f64, exit_heading_rad: f64) -> Maneuver {
-    let travel = entry_heading_rad + std::f64::consts::PI;
-    let turn = wrap_angle(exit_heading_rad - travel).to_degrees();
-    if turn.abs() < 45.0 {
-        Maneuver::GoingStraight
-    } else if turn.abs() > 150.0 {
-        Maneuver::UTurn
-    } else if turn > 0.0 {
-        Maneuver::TurningLeft
-    } else {
-        Maneuver::TurningRight
-    }
-}
+pub use urbanflow::labels::maneuver_between;
 
 /// Whether two arms face each other across the intersection.
 pub fn opposite_arms(a: &Arm, b: &Arm) -> bool {
@@ -226,6 +213,31 @@ fn bezier(p0: Vec2, p1: Vec2, p2: Vec2, p3: Vec2, n: usize) -> Vec<Vec2> {
 }
 
 impl Layout {
+    /// The site file of this layout (what a surveyor would write down): arms as
+    /// sections 1, 2, … in the order of the scenario's arms.
+    pub fn site(&self, sc: &Scenario, center_ref_px: Vec2) -> urbanflow::site::SiteModel {
+        urbanflow::site::SiteModel {
+            name: sc.name.to_string(),
+            m_per_px: sc.m_per_px,
+            center_ref_px: [center_ref_px.x, center_ref_px.y],
+            arms: self
+                .arms
+                .iter()
+                .map(|a| urbanflow::site::SiteArm {
+                    id: a.id + 1,
+                    heading_deg: a.spec.heading_deg,
+                    stop_line_m: a.r_stop,
+                    lanes_in: a.spec.lanes_in,
+                    lanes_out: a.spec.lanes_out,
+                    lane_width_m: a.spec.lane_width_m,
+                    center_line_offset_m: 0.0,
+                })
+                .collect(),
+            road_polygon_ref_px: None,
+            notes: vec!["written by the synthetic generator: the true layout".into()],
+        }
+    }
+
     pub fn new(sc: &Scenario) -> Layout {
         let half_diag_m = 0.5 * (sc.width as f64).hypot(sc.height as f64) * sc.m_per_px;
         let r_far = half_diag_m + 35.0;

@@ -171,6 +171,12 @@ pub fn synthesize(cfg: &SynthConfig, mut on_frame: impl FnMut(u32, u32)) -> Resu
         .validate()
         .map_err(|e| anyhow::anyhow!("internal error: inconsistent truth: {e}"))?;
     truth.write(&cfg.out_dir)?;
+    let c = truth.meta.center_ref_px;
+    let site = cfg.out_dir.join("site.json");
+    layout
+        .site(sc, urbanflow::geometry::Vec2::new(c[0], c[1]))
+        .write(&site)
+        .with_context(|| format!("writing {}", site.display()))?;
     Ok(SynthReport {
         truth,
         video,
