@@ -6,11 +6,13 @@
 //! - [`stabilize`]: every frame registered to the reference frame.
 //! - [`detect`]: vehicles as oriented boxes, classical (background) or ONNX models.
 //! - [`track`]: the tracking bench (detections to tracks, scored against the truth).
+//! - [`labels`]: the label bench (tracks, site, road frame, maneuvers, pairs, scored).
 //! - [`ort_runtime`]: finding and loading the ONNX Runtime library.
 //! - [`cvmat`]: conversions between our geometry and OpenCV matrices.
 
 pub mod cvmat;
 pub mod detect;
+pub mod labels;
 pub mod ort_runtime;
 pub mod stabilize;
 pub mod synth;

@@ -8,7 +8,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use urbanflow_ingest::stabilize::{self, Method};
 use urbanflow_ingest::synth::{self, Codec, Scenario, SynthConfig};
-use urbanflow_ingest::{detect, track};
+use urbanflow_ingest::{detect, labels, track};
 
 #[derive(Parser)]
 #[command(name = "urbanflow-ingest", version, about = "UrbanFlow ingest worker")]
@@ -178,6 +178,32 @@ enum BenchStage {
         seed: u64,
         /// Also write the tracks (tracks.txt) and the truth (gt.txt) in the MOTChallenge
         /// format here, and the detections when they were made.
+        #[arg(long)]
+        save: Option<PathBuf>,
+        #[command(flatten)]
+        detector: DetectorArgs,
+    },
+    /// Labels: maneuvers, sections and lanes, interacting pairs, who went first, PET —
+    /// the whole chain, with the site from a file or inferred from the tracks.
+    Labels {
+        #[arg(long)]
+        truth: PathBuf,
+        #[arg(long)]
+        json: bool,
+        /// The site file; without one the site is inferred from the tracks (the scale
+        /// is the truth's).
+        #[arg(long)]
+        site: Option<PathBuf>,
+        /// Track these detections (a `detect --out` CSV) instead of detecting.
+        #[arg(long, conflicts_with = "tracker_only")]
+        detections: Option<PathBuf>,
+        /// Detections made from the truth boxes with noise (the labelling measured apart
+        /// from the detector).
+        #[arg(long)]
+        tracker_only: bool,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Also write the site used (site.json) here.
         #[arg(long)]
         save: Option<PathBuf>,
         #[command(flatten)]
@@ -426,6 +452,56 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
                 print!("{}", track::format_table(&report));
+            }
+            Ok(())
+        }
+        Command::Bench {
+            stage:
+                BenchStage::Labels {
+                    truth,
+                    json,
+                    site,
+                    detections,
+                    tracker_only,
+                    seed,
+                    save,
+                    detector,
+                },
+        } => {
+            let t = urbanflow::truth::Truth::read(&truth)?;
+            let mut opts = detect::DetectOptions::new(t.meta.m_per_px);
+            opts.detector = detector.choice()?;
+            let source = if tracker_only {
+                track::TrackSource::Simulated(urbanflow::tracking::simulate::DetectorNoise {
+                    seed,
+                    ..Default::default()
+                })
+            } else if let Some(p) = &detections {
+                track::TrackSource::Csv(p)
+            } else {
+                track::TrackSource::Video(&opts)
+            };
+            let choice = match &site {
+                Some(p) => labels::SiteChoice::File(p),
+                None => labels::SiteChoice::Infer,
+            };
+            let mut bars = StageBars::default();
+            let (report, out) = labels::run(
+                &truth,
+                source,
+                choice,
+                &Default::default(),
+                &mut |stage, done, total| bars.update(stage, done, total),
+            )?;
+            bars.finish();
+            if let Some(dir) = save {
+                std::fs::create_dir_all(&dir)?;
+                out.site.write(&dir.join("site.json"))?;
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", labels::format_table(&report));
             }
             Ok(())
         }

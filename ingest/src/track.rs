@@ -51,6 +51,35 @@ pub fn world_of(truth: &Truth) -> WorldFromRef {
     }
 }
 
+/// The detections `source` gives for a truth folder: (mode name, detections, seconds
+/// spent detecting, 0 unless from the video).
+pub fn detections(
+    truth_dir: &Path,
+    truth: &Truth,
+    source: TrackSource<'_>,
+    progress: &mut dyn FnMut(&str, u64, u64),
+) -> Result<(&'static str, Vec<Detection>, f64)> {
+    let t0 = Instant::now();
+    Ok(match source {
+        TrackSource::Video(opts) => {
+            let run = detect::detect_video(&TruthPaths::new(truth_dir).video(), opts, progress)?;
+            ("video", run.detections, t0.elapsed().as_secs_f64())
+        }
+        TrackSource::Csv(path) => {
+            let f = std::fs::File::open(path)
+                .with_context(|| format!("cannot open detections {}", path.display()))?;
+            let d = urbanflow::detection::read_csv(f)
+                .with_context(|| format!("{} is not a detections CSV", path.display()))?;
+            ("csv", d, 0.0)
+        }
+        TrackSource::Simulated(noise) => (
+            "tracker-only",
+            detections_from_truth(&truth.tracks, &world_of(truth), &noise),
+            0.0,
+        ),
+    })
+}
+
 /// Runs the bench: detections from `source`, tracked and scored.
 pub fn run(
     truth_dir: &Path,
@@ -60,29 +89,7 @@ pub fn run(
 ) -> Result<(TrackBenchReport, Tracked)> {
     let truth = Truth::read(truth_dir)?;
     let world = world_of(&truth);
-    let t0 = Instant::now();
-    let (mode, detections): (&str, Vec<Detection>) = match source {
-        TrackSource::Video(opts) => {
-            let run = detect::detect_video(&TruthPaths::new(truth_dir).video(), opts, progress)?;
-            ("video", run.detections)
-        }
-        TrackSource::Csv(path) => {
-            let f = std::fs::File::open(path)
-                .with_context(|| format!("cannot open detections {}", path.display()))?;
-            let d = urbanflow::detection::read_csv(f)
-                .with_context(|| format!("{} is not a detections CSV", path.display()))?;
-            ("csv", d)
-        }
-        TrackSource::Simulated(noise) => (
-            "tracker-only",
-            detections_from_truth(&truth.tracks, &world, &noise),
-        ),
-    };
-    let detect_s = if mode == "video" {
-        t0.elapsed().as_secs_f64()
-    } else {
-        0.0
-    };
+    let (mode, detections, detect_s) = detections(truth_dir, &truth, source, progress)?;
     let n_frames = truth.meta.n_frames;
     let t1 = Instant::now();
     let tracked = track_detections(&detections, &world, truth.meta.fps, n_frames, cfg);

@@ -13,6 +13,8 @@
 //! centre line outwards; lane 0 is none (the box). s is measured from the stop line
 //! outwards (negative inside the box, where the nearest arm's frame is used).
 
+pub mod infer;
+
 use crate::dataset::RoadPosition;
 use crate::geometry::{Vec2, WorldFromRef, left_normal, unit, wrap_angle};
 use crate::types::{LaneId, SectionId};

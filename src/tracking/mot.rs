@@ -79,6 +79,26 @@ fn rms(sum_sq: f64, n: usize) -> f64 {
 
 /// Evaluates `tracked` against the truth rows of a recording at `fps`.
 pub fn evaluate(truth: &[TrackRow], tracked: &Tracked, fps: f64, match_iou: f64) -> MotReport {
+    evaluate_with_matches(truth, tracked, fps, match_iou).0
+}
+
+/// Which track stands for which truth vehicle.
+#[derive(Debug, Clone, Default)]
+pub struct Matches {
+    /// Per visible truth row that was matched: (frame, truth track id, track id).
+    pub rows: Vec<(u32, i64, TrackId)>,
+    /// The one-to-one truth-to-track assignment behind IDF1 (most frames in common).
+    pub tracks: HashMap<i64, TrackId>,
+}
+
+/// [`evaluate`], with the matches behind its figures.
+pub fn evaluate_with_matches(
+    truth: &[TrackRow],
+    tracked: &Tracked,
+    fps: f64,
+    match_iou: f64,
+) -> (MotReport, Matches) {
+    let mut matches = Matches::default();
     let size: HashMap<TrackId, (f64, f64)> = tracked
         .tracks
         .iter()
@@ -170,6 +190,7 @@ pub fn evaluate(truth: &[TrackRow], tracked: &Tracked, fps: f64, match_iou: f64)
                 Some(j) => {
                     st.push(true);
                     let h = &hyps[j];
+                    matches.rows.push((r.frame, r.track_id, h.track));
                     if last_match.get(&r.track_id).is_some_and(|p| *p != h.track) {
                         switches += 1;
                     }
@@ -209,10 +230,15 @@ pub fn evaluate(truth: &[TrackRow], tracked: &Tracked, fps: f64, match_iou: f64)
             cost[r * hyp_ids.len() + c] = -(*n as f64);
         }
     }
-    let idtp: f64 = assign(&cost, gt_ids.len(), hyp_ids.len(), -0.5)
-        .into_iter()
-        .map(|(r, c)| -cost[r * hyp_ids.len() + c])
+    let assignment = assign(&cost, gt_ids.len(), hyp_ids.len(), -0.5);
+    let idtp: f64 = assignment
+        .iter()
+        .map(|&(r, c)| -cost[r * hyp_ids.len() + c])
         .sum();
+    matches.tracks = assignment
+        .into_iter()
+        .map(|(r, c)| (gt_ids[r], hyp_ids[c]))
+        .collect();
 
     let mut frags = 0;
     let (mut mt, mut ml) = (0usize, 0usize);
@@ -240,7 +266,7 @@ pub fn evaluate(truth: &[TrackRow], tracked: &Tracked, fps: f64, match_iou: f64)
     }
     let n_gt_tracks = status.len();
     let (jerk_raw, jerk_smooth) = jerks(tracked, fps);
-    MotReport {
+    let report = MotReport {
         mota: if n_rows == 0 {
             0.0
         } else {
@@ -278,7 +304,8 @@ pub fn evaluate(truth: &[TrackRow], tracked: &Tracked, fps: f64, match_iou: f64)
         },
         jerk_raw_mps3: jerk_raw,
         jerk_smoothed_mps3: jerk_smooth,
-    }
+    };
+    (report, matches)
 }
 
 /// RMS jerk of the raw centres and of the smoothed ones, over every run of four

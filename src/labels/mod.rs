@@ -8,6 +8,8 @@ use crate::dataset::{InteractionPair, Track, TrackPoint};
 use crate::geometry::{Vec2, wrap_angle};
 use crate::site::SiteModel;
 use crate::types::{Maneuver, PairKind, SectionId, TrackId};
+
+pub mod eval;
 use std::collections::HashMap;
 
 /// Passages of the crossing point further apart than this do not make a pair, s.
