@@ -432,16 +432,7 @@ fn run(cli: Cli) -> Result<()> {
                     &tracked,
                     &world,
                 )?;
-                let mut w = csv::Writer::from_path(dir.join("points.csv"))?;
-                for p in &tracked.points {
-                    w.serialize(PointRow::from(p))?;
-                }
-                w.flush()?;
-                let mut w = csv::Writer::from_path(dir.join("tracks.csv"))?;
-                for tr in &tracked.tracks {
-                    w.serialize(tr)?;
-                }
-                w.flush()?;
+                write_tracks(&dir, &tracked)?;
                 urbanflow::tracking::mot::write_truth_motchallenge(
                     std::io::BufWriter::new(std::fs::File::create(dir.join("gt.txt"))?),
                     &t.tracks,
@@ -497,6 +488,12 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(dir) = save {
                 std::fs::create_dir_all(&dir)?;
                 out.site.write(&dir.join("site.json"))?;
+                write_tracks(&dir, &out.tracked)?;
+                let mut w = csv::Writer::from_path(dir.join("pairs.csv"))?;
+                for p in &out.pairs {
+                    w.serialize(p)?;
+                }
+                w.flush()?;
             }
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
@@ -571,6 +568,21 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
+/// Writes `points.csv` and `tracks.csv` of tracked vehicles into `dir`.
+fn write_tracks(dir: &std::path::Path, tracked: &urbanflow::tracking::pipeline::Tracked) -> Result<()> {
+    let mut w = csv::Writer::from_path(dir.join("points.csv"))?;
+    for p in &tracked.points {
+        w.serialize(PointRow::from(p))?;
+    }
+    w.flush()?;
+    let mut w = csv::Writer::from_path(dir.join("tracks.csv"))?;
+    for tr in &tracked.tracks {
+        w.serialize(tr)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
 /// A track point as a flat CSV row.
 #[derive(serde::Serialize)]
 struct PointRow {
@@ -583,6 +595,10 @@ struct PointRow {
     ax_mps2: f64,
     ay_mps2: f64,
     heading_rad: f64,
+    section_id: Option<u32>,
+    lane_id: Option<u32>,
+    s_m: Option<f64>,
+    d_m: Option<f64>,
     interpolated: u8,
 }
 
@@ -598,6 +614,10 @@ impl From<&urbanflow::dataset::TrackPoint> for PointRow {
             ax_mps2: p.ax_mps2,
             ay_mps2: p.ay_mps2,
             heading_rad: p.heading_rad,
+            section_id: p.road.map(|r| r.section_id.0),
+            lane_id: p.road.map(|r| r.lane_id.0),
+            s_m: p.road.map(|r| r.s_m),
+            d_m: p.road.map(|r| r.d_m),
             interpolated: p.interpolated as u8,
         }
     }

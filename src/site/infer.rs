@@ -5,11 +5,13 @@
 //! - **arms**: peaks of the directions (seen from the centre) of the moving points
 //!   15–80 m out, each arm's direction refined to the mean direction of travel there;
 //! - **lanes**: peaks of the lateral offsets of the vehicles driving in (entry lanes)
-//!   and out (exit lanes); the centre line midway between the innermost of each; the
-//!   lane width the median spacing of neighbouring lanes (an arm with one lane each way
+//!   and out (exit lanes); the centre line half a lane inside the innermost exit lane
+//!   (always driven, where an entry left-turn bay may not be); the lane width the median
+//!   spacing of neighbouring lanes (an arm with one lane each way
 //!   gets the spacing of its two lanes, and failing that 3.5 m, said in the notes);
 //! - **stop line**: half a metre before the front of the first vehicle of each queue
-//!   (the median over lanes), else clear of the crossing roads plus a crosswalk;
+//!   (the nearest over the lanes; vehicles waiting inside the crossing roads to turn
+//!   are no queue), else clear of the crossing roads plus a crosswalk;
 //! - arms are numbered 1, 2, … counter-clockwise from the +x direction of the world.
 //!
 //! The scale is not inferred here: it comes with the world frame the tracks are in
@@ -187,7 +189,7 @@ pub fn infer_site(
 
     // Centre.
     let crossings = crossing_points(&by_track);
-    let center = if crossings.len() >= 3 {
+    let mut center = if crossings.len() >= 3 {
         let mut xs: Vec<f64> = crossings.iter().map(|p| p.x).collect();
         let mut ys: Vec<f64> = crossings.iter().map(|p| p.y).collect();
         Vec2::new(median(&mut xs).unwrap(), median(&mut ys).unwrap())
@@ -201,7 +203,28 @@ pub fn infer_site(
         }
     };
 
-    // Arms.
+    // Arms around that centre; then the centre moved to where the arms' centre lines
+    // meet best (a tee's crossings all lie on one side of its centre), and the arms
+    // found again around it.
+    let mut arms = arms_around(center, points, &mut Vec::new());
+    if let Some(c) = lines_meet(&arms, center) {
+        center = c;
+    }
+    arms = arms_around(center, points, &mut notes);
+    stop_lines(&mut arms, center, points, &length_of, &mut notes);
+    let c_ref = world.ref_from_world(center);
+    SiteModel {
+        name: name.to_string(),
+        m_per_px: world.m_per_px,
+        center_ref_px: [c_ref.x, c_ref.y],
+        arms,
+        road_polygon_ref_px: None,
+        notes,
+    }
+}
+
+/// The arms seen from `center`: directions, lanes, centre lines (stop lines left 0).
+fn arms_around(center: Vec2, points: &[TrackPoint], notes: &mut Vec<String>) -> Vec<SiteArm> {
     let far: Vec<&TrackPoint> = points
         .iter()
         .filter(|p| moving(p) && (15.0..80.0).contains(&(pos(p) - center).norm()))
@@ -281,10 +304,12 @@ pub fn infer_site(
                 ASSUMED_LANE_WIDTH_M
             }
         };
+        // The centre line half a lane beside the innermost exit lane: exit lane 1 is
+        // always driven (straight on and turning in from the side), while the innermost
+        // entry lane may be a left-turn bay nobody used.
         let offset = match (pin.is_empty(), pout.is_empty()) {
-            (false, false) => 0.5 * (inner_in + inner_out),
+            (_, false) => inner_out + 0.5 * width,
             (false, true) => inner_in - 0.5 * width,
-            (true, false) => inner_out + 0.5 * width,
             (true, true) => 0.0,
         };
         // Lanes: as many as the peaks, or as wide as the spread of the offsets.
@@ -308,10 +333,45 @@ pub fn infer_site(
         });
     }
 
-    // Stop lines: the front of the first standing vehicle of each entry lane.
+    arms
+}
+
+/// Where the arms' centre lines meet (least squares), if they are not all parallel.
+fn lines_meet(arms: &[SiteArm], center: Vec2) -> Option<Vec2> {
+    // Line k: n_k · (q - center) = offset_k.
+    let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for a in arms {
+        let n = a.n();
+        let o = a.center_line_offset_m + n.dot(&center);
+        a11 += n.x * n.x;
+        a12 += n.x * n.y;
+        a22 += n.y * n.y;
+        b1 += n.x * o;
+        b2 += n.y * o;
+    }
+    let det = a11 * a22 - a12 * a12;
+    if det.abs() < 0.05 * (a11 + a22).powi(2) {
+        return None;
+    }
+    Some(Vec2::new((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det))
+}
+
+/// Each arm's stop line: half a metre before where the first vehicles of its queues
+/// stand (the front nearest the centre in any entry lane, not inside the crossing
+/// roads: a lane whose first vehicle was not seen only stands farther back); else clear
+/// of the crossing roads plus a crosswalk.
+fn stop_lines(
+    arms: &mut [SiteArm],
+    center: Vec2,
+    points: &[TrackPoint],
+    length_of: &HashMap<TrackId, f64>,
+    notes: &mut Vec<String>,
+) {
     for k in 0..arms.len() {
         let a = arms[k].clone();
-        let mut front_by_lane: HashMap<u32, f64> = HashMap::new();
+        // Per entry lane, per track, the front of the vehicle where it stood nearest the
+        // centre.
+        let mut fronts: HashMap<(u32, TrackId), f64> = HashMap::new();
         for p in points
             .iter()
             .filter(|p| !p.interpolated && p.vx_mps.hypot(p.vy_mps) < 0.3)
@@ -320,34 +380,37 @@ pub fn infer_site(
             let (r, d) = a.local(q);
             let facing_in =
                 wrap_angle(p.heading_rad - (a.heading_rad() + PI)).abs() < 20f64.to_radians();
-            if r < 5.0 || d <= 0.0 || d > a.lanes_in as f64 * a.lane_width_m + 1.0 || !facing_in {
+            if r < 3.0 || d <= 0.0 || d > a.lanes_in as f64 * a.lane_width_m + 1.0 || !facing_in {
                 continue;
             }
             let front = r - 0.5 * length_of.get(&p.track_id).copied().unwrap_or(4.5);
-            let lane = a.lane_at(d).0;
-            let e = front_by_lane.entry(lane).or_insert(f64::MAX);
+            let e = fronts.entry((a.lane_at(d).0, p.track_id)).or_insert(f64::MAX);
             *e = e.min(front);
         }
-        let mut fronts: Vec<f64> = front_by_lane.into_values().collect();
-        arms[k].stop_line_m = match median(&mut fronts) {
-            Some(f) => (f - 0.5).max(3.0),
+        let mut by_lane: HashMap<u32, Vec<f64>> = HashMap::new();
+        for ((lane, _), f) in fronts {
+            by_lane.entry(lane).or_default().push(f);
+        }
+        // Vehicles waiting inside the box (to turn left) are not queues.
+        let clear = clear_of_crossing(arms, k);
+        let lines: Vec<f64> = by_lane
+            .into_values()
+            .filter_map(|v| {
+                v.into_iter()
+                    .filter(|&f| f >= clear - 2.0)
+                    .min_by(f64::total_cmp)
+            })
+            .collect();
+        arms[k].stop_line_m = match lines.into_iter().min_by(f64::total_cmp) {
+            Some(f) => f - 0.5,
             None => {
                 notes.push(format!(
                     "arm {}: no queue seen, stop line put clear of the crossing roads",
                     k + 1
                 ));
-                clear_of_crossing(&arms, k)
+                clear
             }
         };
-    }
-    let c_ref = world.ref_from_world(center);
-    SiteModel {
-        name: name.to_string(),
-        m_per_px: world.m_per_px,
-        center_ref_px: [c_ref.x, c_ref.y],
-        arms,
-        road_polygon_ref_px: None,
-        notes,
     }
 }
 
