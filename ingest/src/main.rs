@@ -569,7 +569,10 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 /// Writes `points.csv` and `tracks.csv` of tracked vehicles into `dir`.
-fn write_tracks(dir: &std::path::Path, tracked: &urbanflow::tracking::pipeline::Tracked) -> Result<()> {
+fn write_tracks(
+    dir: &std::path::Path,
+    tracked: &urbanflow::tracking::pipeline::Tracked,
+) -> Result<()> {
     let mut w = csv::Writer::from_path(dir.join("points.csv"))?;
     for p in &tracked.points {
         w.serialize(PointRow::from(p))?;

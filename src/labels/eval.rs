@@ -6,7 +6,6 @@
 //! `site.json`) applied to the truth positions; our arms are matched to the true ones by
 //! direction (within 25°), since section numbers are names, not facts.
 
-use super::label_track;
 use crate::dataset::{InteractionPair, Track, TrackPoint};
 use crate::geometry::{Vec2, wrap_angle};
 use crate::site::SiteModel;
@@ -68,6 +67,22 @@ fn lane_as_truth(
     }
 }
 
+/// Whether located points reach an arm, then the box, then an arm: the vehicle drove
+/// through the intersection within the recording.
+fn crosses_box(points: &[TrackPoint]) -> bool {
+    let sec: Vec<SectionId> = points
+        .iter()
+        .filter_map(|p| p.road.map(|r| r.section_id))
+        .collect();
+    match (
+        sec.iter().position(|s| *s == SectionId::INTERSECTION),
+        sec.iter().rposition(|s| *s == SectionId::INTERSECTION),
+    ) {
+        (Some(a), Some(b)) => a > 0 && b + 1 < sec.len(),
+        _ => false,
+    }
+}
+
 /// Scores labelled tracks, their located points (in our site's world frame) and pairs.
 /// `matches` pairs truth vehicles and tracks (from [`crate::tracking::mot`]).
 pub fn evaluate(
@@ -111,8 +126,7 @@ pub fn evaluate(
             continue;
         };
         rows.sort_by_key(|r| r.frame);
-        let (_, _, crossed) = label_track(true_site, &as_points(rows));
-        if crossed.is_none() {
+        if !crosses_box(&as_points(rows)) {
             continue;
         }
         crossing += 1;

@@ -42,23 +42,42 @@ pub fn locate_points(site: &SiteModel, points: &mut [TrackPoint]) {
 
 /// Entry section, exit section and maneuver of one track from its located points (in
 /// frame order): the arm it was on last before it first entered the box, the arm it was
-/// on first after it last left it. A track that never crosses the box (it starts or ends
-/// inside it, or never reaches it) has no maneuver.
+/// on first after it last left it. A track already inside the box at its start came from
+/// the arm its heading then points away from (within 45°); one still inside at its end
+/// leaves by the arm its heading then points to. A track that never reaches the box has
+/// an entry (if it drives in on entry lanes) or an exit (out on exit lanes), not both.
+/// The maneuver needs both.
 pub fn label_track(
     site: &SiteModel,
     points: &[TrackPoint],
 ) -> (Option<SectionId>, Option<SectionId>, Option<Maneuver>) {
-    let sections: Vec<SectionId> = points
+    let located: Vec<(&TrackPoint, crate::dataset::RoadPosition)> = points
         .iter()
-        .filter_map(|p| p.road.map(|r| r.section_id))
+        .filter_map(|p| p.road.map(|r| (p, r)))
         .collect();
-    let first_box = sections.iter().position(|s| *s == SectionId::INTERSECTION);
-    let last_box = sections.iter().rposition(|s| *s == SectionId::INTERSECTION);
-    let (Some(a), Some(b)) = (first_box, last_box) else {
-        return (sections.first().copied(), sections.last().copied(), None);
+    let (Some(first), Some(last)) = (located.first(), located.last()) else {
+        return (None, None, None);
     };
-    let entry = sections[..a].last().copied();
-    let exit = sections[b + 1..].first().copied();
+    let is_box = |r: &crate::dataset::RoadPosition| r.section_id == SectionId::INTERSECTION;
+    let first_box = located.iter().position(|(_, r)| is_box(r));
+    let last_box = located.iter().rposition(|(_, r)| is_box(r));
+    let (entry, exit) = match (first_box, last_box) {
+        (Some(a), Some(b)) => {
+            let entry = located[..a]
+                .last()
+                .map(|(_, r)| r.section_id)
+                .or_else(|| arm_by_heading(site, first.0.heading_rad, true));
+            let exit = located[b + 1..]
+                .first()
+                .map(|(_, r)| r.section_id)
+                .or_else(|| arm_by_heading(site, last.0.heading_rad, false));
+            (entry, exit)
+        }
+        _ => (
+            (first.1.d_m > 0.0).then_some(first.1.section_id),
+            (last.1.d_m < 0.0).then_some(last.1.section_id),
+        ),
+    };
     let maneuver = match (
         entry.and_then(|e| site.arm(e)),
         exit.and_then(|x| site.arm(x)),
@@ -68,6 +87,24 @@ pub fn label_track(
         _ => None,
     };
     (entry, exit, maneuver)
+}
+
+/// The arm a vehicle heading `heading_rad` comes from (`inbound`: it drives along the
+/// arm towards the centre) or drives out along, within 45°.
+fn arm_by_heading(site: &SiteModel, heading_rad: f64, inbound: bool) -> Option<SectionId> {
+    site.arms
+        .iter()
+        .map(|a| {
+            let along = if inbound {
+                a.heading_rad() + std::f64::consts::PI
+            } else {
+                a.heading_rad()
+            };
+            (wrap_angle(heading_rad - along).abs(), a.id)
+        })
+        .filter(|(d, _)| *d < 45f64.to_radians())
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, id)| SectionId(id))
 }
 
 /// Labels every track (entry, exit, maneuver) from its points (sorted by track, frame).

@@ -353,7 +353,10 @@ fn lines_meet(arms: &[SiteArm], center: Vec2) -> Option<Vec2> {
     if det.abs() < 0.05 * (a11 + a22).powi(2) {
         return None;
     }
-    Some(Vec2::new((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det))
+    Some(Vec2::new(
+        (a22 * b1 - a12 * b2) / det,
+        (a11 * b2 - a12 * b1) / det,
+    ))
 }
 
 /// Each arm's stop line: half a metre before where the first vehicles of its queues
@@ -384,7 +387,9 @@ fn stop_lines(
                 continue;
             }
             let front = r - 0.5 * length_of.get(&p.track_id).copied().unwrap_or(4.5);
-            let e = fronts.entry((a.lane_at(d).0, p.track_id)).or_insert(f64::MAX);
+            let e = fronts
+                .entry((a.lane_at(d).0, p.track_id))
+                .or_insert(f64::MAX);
             *e = e.min(front);
         }
         let mut by_lane: HashMap<u32, Vec<f64>> = HashMap::new();
