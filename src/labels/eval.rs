@@ -2,6 +2,10 @@
 //! the recording, section and lane of the matched points, and the interacting pairs
 //! (precision, recall, who went first, PET).
 //!
+//! Each track stands for the truth vehicle it matched most often (CLEAR-MOT matches), and
+//! each truth vehicle is represented by the track that stood for it most often: what a
+//! broken track costs is counted by the tracking figures, not twice here.
+//!
 //! Sections and lanes of the truth come from the true site (a synthetic recording's
 //! `site.json`) applied to the truth positions; our arms are matched to the true ones by
 //! direction (within 25°), since section numbers are names, not facts.
@@ -96,7 +100,28 @@ pub fn evaluate(
 ) -> LabelReport {
     let sections = section_map(site, true_site);
     let track_of: HashMap<TrackId, &Track> = tracks.iter().map(|t| (t.track_id, t)).collect();
-    let truth_of: HashMap<TrackId, i64> = matches.tracks.iter().map(|(g, h)| (*h, *g)).collect();
+    // Each track stands for the truth vehicle it matched most often; each truth vehicle
+    // is represented by the track that stood for it most often (a vehicle whose track
+    // broke keeps the piece that followed it longest).
+    let mut counts: HashMap<(TrackId, i64), usize> = HashMap::new();
+    for (_, g, h) in &matches.rows {
+        *counts.entry((*h, *g)).or_default() += 1;
+    }
+    let mut truth_of: HashMap<TrackId, (i64, usize)> = HashMap::new();
+    for (&(h, g), &n) in &counts {
+        let e = truth_of.entry(h).or_insert((g, 0));
+        if n > e.1 || (n == e.1 && g < e.0) {
+            *e = (g, n);
+        }
+    }
+    let mut representative: HashMap<i64, (TrackId, usize)> = HashMap::new();
+    for (&h, &(g, n)) in &truth_of {
+        let e = representative.entry(g).or_insert((h, 0));
+        if n > e.1 || (n == e.1 && h < e.0) {
+            *e = (h, n);
+        }
+    }
+    let truth_of: HashMap<TrackId, i64> = truth_of.into_iter().map(|(h, (g, _))| (h, g)).collect();
 
     // Maneuvers: truth vehicles whose visible path crosses the box.
     let mut rows_by_track: HashMap<i64, Vec<&TrackRow>> = HashMap::new();
@@ -130,10 +155,9 @@ pub fn evaluate(
             continue;
         }
         crossing += 1;
-        let ours = matches
-            .tracks
+        let ours = representative
             .get(&m.track_id)
-            .and_then(|h| track_of.get(h))
+            .and_then(|(h, _)| track_of.get(h))
             .and_then(|t| t.maneuver);
         if ours == Some(m.maneuver) {
             right += 1;
@@ -182,6 +206,7 @@ pub fn evaluate(
         .map(|p| (key(p.track_a, p.track_b), p))
         .collect();
     let (mut matched, mut first_ok, mut pet_err) = (0usize, 0usize, 0.0);
+    let mut found = std::collections::HashSet::new();
     for p in pairs {
         let (Some(&a), Some(&b)) = (truth_of.get(&p.track_a), truth_of.get(&p.track_b)) else {
             continue;
@@ -189,6 +214,10 @@ pub fn evaluate(
         let Some(t) = truth_pairs.get(&key(a, b)) else {
             continue;
         };
+        // A truth pair found twice (by two pieces of one vehicle's track) counts once.
+        if !found.insert(key(a, b)) {
+            continue;
+        }
         matched += 1;
         if truth_of.get(&p.first_through) == Some(&t.first_through) {
             first_ok += 1;
