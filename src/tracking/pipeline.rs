@@ -18,6 +18,8 @@ pub struct TrackingConfig {
     pub gap_clearance_m: f64,
     /// Tracks with fewer detections than this are dropped.
     pub min_observations: usize,
+    /// A gap shorter than this is never a vehicle leaving and another taking its place, s.
+    pub min_replaced_gap_s: f64,
 }
 
 impl Default for TrackingConfig {
@@ -27,6 +29,7 @@ impl Default for TrackingConfig {
             smoother: SmoothConfig::default(),
             gap_clearance_m: 2.0,
             min_observations: 10,
+            min_replaced_gap_s: 1.0,
         }
     }
 }
@@ -85,7 +88,7 @@ pub fn track_detections(
         tracker.step(f as u32, f as f64 / fps, &o);
     }
     let pieces: Vec<Vec<(u32, Option<TrackObservation>)>> =
-        split_impossible_gaps(&tracker.finish_all(), &per_frame, cfg)
+        split_impossible_gaps(&tracker.finish_all(), &per_frame, fps, cfg)
             .into_iter()
             .filter(|p| p.iter().filter(|(_, o)| o.is_some()).count() >= cfg.min_observations)
             .collect();
@@ -130,6 +133,7 @@ pub fn track_detections(
 fn split_impossible_gaps(
     finished: &[FinishedTrack],
     per_frame: &[Vec<TrackObservation>],
+    fps: f64,
     cfg: &TrackingConfig,
 ) -> Vec<Vec<(u32, Option<TrackObservation>)>> {
     // Which track took each observation.
@@ -174,7 +178,10 @@ fn split_impossible_gaps(
                 (o.x_m - p.x_m).powi(2) + (o.y_m - p.y_m).powi(2) <= r2
             };
             let standing = near(&before, &after);
+            // Leaving and being replaced takes seconds; a short gap is the detector's.
+            let long = (j - i) as f64 >= cfg.min_replaced_gap_s * fps;
             let taken_by_another = standing
+                && long
                 && frames[i..j].iter().any(|&(g, _)| {
                     per_frame[g as usize].iter().enumerate().any(|(m, o)| {
                         owner[g as usize][m].is_some_and(|w| w != k) && near(o, &before)
