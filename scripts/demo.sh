@@ -1,11 +1,21 @@
 #!/usr/bin/env bash
-# The main job on the embedded default: set up, then synthesize the sample drone video
-# of a signalized intersection with its ground truth, and say what was written.
-# Later stages extend this to ingest the video and serve it.
+# The main job on the embedded default: set up, synthesize the sample drone video of a
+# signalized intersection with its ground truth (once), ingest it into data/urbanflow.db
+# (stabilization, classical detection, tracking, road frame, maneuvers and pairs; a
+# second run finds it ingested already), then serve the database over HTTP until Ctrl-C.
+# Set URBANFLOW_DEMO_NO_SERVE=1 to stop after the ingest.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 OUT=${1:-data/sample/four_way_seed7}
-./target/debug/urbanflow-ingest synth --scenario four_way --seed 7 --seconds 20 --out "$OUT"
-./target/debug/urbanflow truth summary "$OUT" >/dev/null
-ls -l "$OUT" "$OUT/gt"
+DB=${URBANFLOW_DB:-data/urbanflow.db}
+if [ ! -f "$OUT/video.mp4" ] || [ ! -f "$OUT/site.json" ]; then
+  ./target/debug/urbanflow-ingest synth --scenario four_way --seed 7 --seconds 20 --out "$OUT"
+fi
+./target/debug/urbanflow truth summary "$OUT"
+./target/debug/urbanflow-ingest run "$OUT/video.mp4" --site "$OUT/site.json" --db "$DB" --data-dir data
+./target/debug/urbanflow db info --db "$DB"
+if [ -z "${URBANFLOW_DEMO_NO_SERVE:-}" ]; then
+  echo "serving $DB on http://127.0.0.1:8080/api/v1/recordings (Ctrl-C stops)"
+  exec ./target/debug/urbanflow-api --db "$DB" --listen 127.0.0.1:8080
+fi

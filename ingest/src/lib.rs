@@ -8,6 +8,7 @@
 //! - [`track`]: the tracking bench (detections to tracks, scored against the truth).
 //! - [`labels`]: the label bench (tracks, site, road frame, maneuvers, pairs, scored).
 //! - [`ort_runtime`]: finding and loading the ONNX Runtime library.
+//! - [`worker`]: `run`, one video through every stage into the database and the data directory.
 //! - [`cvmat`]: conversions between our geometry and OpenCV matrices.
 
 pub mod cvmat;
@@ -18,3 +19,4 @@ pub mod stabilize;
 pub mod synth;
 pub mod track;
 pub mod video;
+pub mod worker;

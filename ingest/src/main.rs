@@ -8,7 +8,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use urbanflow_ingest::stabilize::{self, Method};
 use urbanflow_ingest::synth::{self, Codec, Scenario, SynthConfig};
-use urbanflow_ingest::{detect, labels, track};
+use urbanflow_ingest::{detect, labels, track, worker};
 
 #[derive(Parser)]
 #[command(name = "urbanflow-ingest", version, about = "UrbanFlow ingest worker")]
@@ -52,6 +52,22 @@ enum Command {
         /// (sub-0.3 px and faster than half the decode rate on 1080p).
         #[arg(long, default_value_t = stabilize::DEFAULT_DOWNSAMPLE, value_parser = clap::value_parser!(u32).range(1..=8))]
         downsample: u32,
+    },
+    /// Ingest one video: every stage, into the database and the data directory.
+    Run {
+        video: PathBuf,
+        /// The site file (scale, arms, lanes); without one the site is inferred from the
+        /// tracks and --m-per-px gives the scale.
+        #[arg(long)]
+        site: Option<PathBuf>,
+        #[arg(long)]
+        m_per_px: Option<f64>,
+        #[arg(long, default_value = "data/urbanflow.db")]
+        db: PathBuf,
+        #[arg(long, default_value = "data")]
+        data_dir: PathBuf,
+        #[command(flatten)]
+        detector: DetectorArgs,
     },
     /// Evaluate a stage against the ground truth of a synthetic recording.
     Bench {
@@ -499,6 +515,52 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
                 print!("{}", labels::format_table(&report));
+            }
+            Ok(())
+        }
+        Command::Run {
+            video,
+            site,
+            m_per_px,
+            db,
+            data_dir,
+            detector,
+        } => {
+            let opts = worker::RunOptions {
+                site,
+                m_per_px,
+                db,
+                data_dir,
+                detector: detector.choice()?,
+            };
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()?;
+            let mut bars = StageBars::default();
+            let outcome = rt.block_on(worker::run(&video, &opts, &mut |stage, done, total| {
+                bars.update(stage, done, total)
+            }))?;
+            bars.finish();
+            match outcome {
+                worker::RunOutcome::AlreadyIngested { recording } => println!(
+                    "{} is already recording {recording} in {} (same content); nothing to do",
+                    video.display(),
+                    opts.db.display()
+                ),
+                worker::RunOutcome::Ingested(r) => {
+                    for n in &r.site_notes {
+                        println!("site: {n}");
+                    }
+                    println!(
+                        "recording {}: {} tracks, {} points, {} pairs in {:.1} s; files in {}",
+                        r.recording,
+                        r.tracks,
+                        r.points,
+                        r.pairs,
+                        r.seconds,
+                        r.dir.display()
+                    );
+                }
             }
             Ok(())
         }

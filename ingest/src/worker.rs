@@ -1,0 +1,239 @@
+//! `urbanflow-ingest run`: one video through every stage — stabilization, detection,
+//! tracking and smoothing, the site (its file, or inferred), road coordinates, maneuvers
+//! and interacting pairs — into the database (one transaction: the recording is visible
+//! whole or not at all) and its files under the data directory
+//! (`recording=<id>/background.png`, `stabilization.csv`, `site.json`,
+//! `detections.csv`).
+
+use crate::detect::{self, DetectOptions, DetectorChoice};
+use anyhow::{Context, Result, bail};
+use sha2::{Digest, Sha256};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use urbanflow::dataset::{Recording, RecordingMeta};
+use urbanflow::geometry::{Vec2, WorldFromRef};
+use urbanflow::labels::{find_pairs, label_tracks, locate_points};
+use urbanflow::site::SiteModel;
+use urbanflow::site::infer::{infer_site, reframe, scale_from_lanes};
+use urbanflow::store::Store;
+use urbanflow::tracking::pipeline::{TrackingConfig, track_detections};
+use urbanflow::types::RecordingId;
+
+/// What one run does.
+pub struct RunOptions {
+    pub site: Option<PathBuf>,
+    /// The scale when there is no site file, m per reference-frame pixel.
+    pub m_per_px: Option<f64>,
+    pub db: PathBuf,
+    pub data_dir: PathBuf,
+    pub detector: DetectorChoice,
+}
+
+/// What one run made.
+#[derive(Debug, Clone)]
+pub struct Ingested {
+    pub recording: RecordingId,
+    pub tracks: usize,
+    pub points: usize,
+    pub pairs: usize,
+    pub dir: PathBuf,
+    pub seconds: f64,
+    /// Stage timings, s.
+    pub timings: Vec<(&'static str, f64)>,
+    pub site_notes: Vec<String>,
+}
+
+/// The outcome: a new recording, or the video was there already.
+#[derive(Debug, Clone)]
+pub enum RunOutcome {
+    Ingested(Ingested),
+    AlreadyIngested { recording: RecordingId },
+}
+
+/// The SHA-256 of a file's content, hex.
+pub fn sha256_file(path: &Path) -> Result<String> {
+    let mut f =
+        std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+    let mut h = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f
+            .read(&mut buf)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+    }
+    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// Runs every stage on `video` and stores the recording.
+pub async fn run(
+    video: &Path,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(&str, u64, u64),
+) -> Result<RunOutcome> {
+    let t0 = Instant::now();
+    let site_file = match &opts.site {
+        Some(p) => Some(SiteModel::read(p)?),
+        None => None,
+    };
+    let m_per_px = match (&site_file, opts.m_per_px) {
+        (Some(s), None) => s.m_per_px,
+        (Some(s), Some(k)) if (s.m_per_px - k).abs() > 1e-9 => bail!(
+            "--m-per-px {k} contradicts the site file's m_per_px {}",
+            s.m_per_px
+        ),
+        (Some(s), Some(_)) => s.m_per_px,
+        (None, Some(k)) if k.is_finite() && k > 0.0 => k,
+        (None, Some(k)) => bail!("--m-per-px must be a positive number, not {k}"),
+        (None, None) => bail!(
+            "the scale is unknown: give a site file (--site) or the metres per pixel (--m-per-px)"
+        ),
+    };
+    let sha = sha256_file(video)?;
+    let store = Store::open(&opts.db).await?;
+    if let Some(id) = existing(&store, &sha).await? {
+        store.close().await;
+        return Ok(RunOutcome::AlreadyIngested { recording: id });
+    }
+    let t_hash = t0.elapsed().as_secs_f64();
+
+    let mut dopts = DetectOptions::new(m_per_px);
+    dopts.detector = opts.detector.clone();
+    let run = detect::detect_video(video, &dopts, progress)?;
+    let info = crate::video::FrameSource::open(video)?.info;
+    let n_frames = run.stabilization.alignments.len() as u32;
+    let fps = info.fps;
+
+    let t1 = Instant::now();
+    let cfg = TrackingConfig::default();
+    let (site, mut tracked) = match site_file {
+        Some(site) => {
+            let tracked = track_detections(&run.detections, &site.world(), fps, n_frames, &cfg);
+            (site, tracked)
+        }
+        None => {
+            let provisional = WorldFromRef {
+                m_per_px,
+                center_ref_px: Vec2::new(info.width as f64 / 2.0, info.height as f64 / 2.0),
+            };
+            let mut tracked = track_detections(&run.detections, &provisional, fps, n_frames, &cfg);
+            let name = video
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_else(|| "site".into());
+            let mut site = infer_site(&tracked.tracks, &tracked.points, &provisional, &name);
+            if let Some(k) = scale_from_lanes(&site) {
+                site.notes.push(format!(
+                    "scale {m_per_px} m/px given; 3.5 m lanes would imply {k:.4} m/px"
+                ));
+            }
+            reframe(&mut tracked.points, &provisional, &site.world());
+            (site, tracked)
+        }
+    };
+    locate_points(&site, &mut tracked.points);
+    label_tracks(&site, &mut tracked.tracks, &tracked.points);
+    let pairs = find_pairs(&site, &tracked.tracks, &tracked.points, fps);
+    let t_label = t1.elapsed().as_secs_f64();
+
+    let config = serde_json::json!({
+        "detector": dopts.detector.name(),
+        "stabilization": { "method": format!("{:?}", dopts.method), "downsample": dopts.downsample },
+        "m_per_px": m_per_px,
+        "site": if opts.site.is_some() { "file" } else { "inferred" },
+        "site_model": &site,
+        "tracking": format!("{cfg:?}"),
+    });
+    let rec = Recording {
+        meta: RecordingMeta {
+            site: site.name.clone(),
+            name: video
+                .file_name()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default(),
+            video_path: video.display().to_string(),
+            video_sha256: sha,
+            fps,
+            width_px: info.width,
+            height_px: info.height,
+            n_frames,
+            m_per_px,
+            center_ref_px: site.center_ref_px,
+            start_time_ms: None,
+            tool_version: urbanflow::VERSION.to_string(),
+            config,
+        },
+        tracks: tracked.tracks,
+        points: tracked.points,
+        pairs,
+    };
+
+    // Files first, under a name no reader looks at; the database commit makes the
+    // recording visible; then the files take their final name.
+    let t2 = Instant::now();
+    std::fs::create_dir_all(&opts.data_dir)
+        .with_context(|| format!("cannot create {}", opts.data_dir.display()))?;
+    let staging = opts
+        .data_dir
+        .join(format!(".staging-{}", &rec.meta.video_sha256[..16]));
+    if staging.exists() {
+        std::fs::remove_dir_all(&staging)?;
+    }
+    std::fs::create_dir_all(&staging)?;
+    write_files(&staging, &run, &site)?;
+    let id = store.write_recording(&rec).await?;
+    store.close().await;
+    let dir = opts.data_dir.join(format!("recording={}", id.0));
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir)?;
+    }
+    std::fs::rename(&staging, &dir)
+        .with_context(|| format!("cannot move {} to {}", staging.display(), dir.display()))?;
+    let t_store = t2.elapsed().as_secs_f64();
+    Ok(RunOutcome::Ingested(Ingested {
+        recording: id,
+        tracks: rec.tracks.len(),
+        points: rec.points.len(),
+        pairs: rec.pairs.len(),
+        dir,
+        seconds: t0.elapsed().as_secs_f64(),
+        timings: vec![
+            ("hash", t_hash),
+            ("stabilize", run.times.stabilize_s),
+            ("background", run.times.background_s),
+            ("detect", run.times.detect_s),
+            ("track_and_label", t_label),
+            ("store", t_store),
+        ],
+        site_notes: site.notes.clone(),
+    }))
+}
+
+async fn existing(store: &Store, sha: &str) -> Result<Option<RecordingId>> {
+    let id: Option<i64> = sqlx::query_scalar("SELECT id FROM recordings WHERE video_sha256 = ?")
+        .bind(sha)
+        .fetch_optional(store.pool())
+        .await?;
+    Ok(id.map(RecordingId))
+}
+
+fn write_files(dir: &Path, run: &detect::VideoDetections, site: &SiteModel) -> Result<()> {
+    use opencv::imgcodecs;
+    let params = opencv::core::Vector::<i32>::new();
+    imgcodecs::imwrite(
+        dir.join("background.png"),
+        &run.background.to_mat()?,
+        &params,
+    )?;
+    crate::stabilize::write_csv(&dir.join("stabilization.csv"), &run.stabilization)?;
+    urbanflow::detection::write_csv(
+        std::fs::File::create(dir.join("detections.csv"))?,
+        &run.detections,
+    )?;
+    site.write(&dir.join("site.json"))?;
+    Ok(())
+}

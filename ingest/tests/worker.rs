@@ -1,0 +1,118 @@
+//! `urbanflow-ingest run`: a synthetic video through every stage into a real SQLite file
+//! and the data directory; the same video again is recognised by its content; bad input
+//! fails with a clear message and leaves nothing behind.
+
+mod common;
+
+use common::synth;
+use std::process::Command;
+use urbanflow::store::Store;
+
+fn run(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_urbanflow-ingest"))
+        .arg("run")
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[tokio::test]
+async fn a_video_lands_whole_in_the_database_and_only_once() {
+    let dir = tempfile::tempdir().unwrap();
+    synth(dir.path(), "four_way", 7, 8.0);
+    let video = dir.path().join("video.mp4");
+    let site = dir.path().join("site.json");
+    let db = dir.path().join("out/u.db");
+    let data = dir.path().join("out");
+    let args = [
+        video.as_os_str(),
+        "--site".as_ref(),
+        site.as_os_str(),
+        "--db".as_ref(),
+        db.as_os_str(),
+        "--data-dir".as_ref(),
+        data.as_os_str(),
+    ];
+    let out = run(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("recording 1:"), "{text}");
+    for f in [
+        "background.png",
+        "stabilization.csv",
+        "detections.csv",
+        "site.json",
+    ] {
+        assert!(data.join("recording=1").join(f).is_file(), "{f}");
+    }
+    let store = Store::open_read_only(&db).await.unwrap();
+    let rec = store
+        .read_recording(urbanflow::types::RecordingId(1))
+        .await
+        .unwrap();
+    assert_eq!(rec.meta.n_frames, 240);
+    assert!(rec.tracks.len() >= 10, "{} tracks", rec.tracks.len());
+    assert!(rec.points.iter().filter(|p| p.road.is_some()).count() * 10 >= rec.points.len() * 9);
+    assert!(rec.tracks.iter().any(|t| t.maneuver.is_some()));
+    assert_eq!(rec.meta.config["site"], "file");
+    assert_eq!(rec.meta.tool_version, urbanflow::VERSION);
+    store.close().await;
+    // Again, and under another name: recognised by content.
+    let copy = dir.path().join("copy.mp4");
+    std::fs::copy(&video, &copy).unwrap();
+    let mut again = args;
+    again[0] = copy.as_os_str();
+    let out = run(&again);
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("already recording 1"));
+}
+
+#[test]
+fn bad_input_fails_clearly_and_leaves_no_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("u.db");
+    let data = dir.path().join("data");
+    let base = |v: &std::path::Path, extra: &[&str]| {
+        let mut a: Vec<std::ffi::OsString> = vec![
+            v.into(),
+            "--db".into(),
+            db.clone().into(),
+            "--data-dir".into(),
+            data.clone().into(),
+        ];
+        a.extend(extra.iter().map(|s| s.into()));
+        let a: Vec<&std::ffi::OsStr> = a.iter().map(|s| s.as_os_str()).collect();
+        run(&a)
+    };
+    // Not a video.
+    let junk = dir.path().join("junk.mp4");
+    std::fs::write(&junk, b"this is not a video at all").unwrap();
+    let out = base(&junk, &["--m-per-px", "0.1"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("junk.mp4"), "{err}");
+    // Missing file.
+    let out = base(&dir.path().join("nope.mp4"), &["--m-per-px", "0.1"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nope.mp4"));
+    // No scale.
+    let out = base(&junk, &[]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--m-per-px"));
+    // Nothing was stored, no files staged.
+    if db.exists() {
+        let rt = tokio::runtime::Runtime::new().unwrap();
+        let n = rt.block_on(async {
+            let s = Store::open_read_only(&db).await.unwrap();
+            let n = s.list_recordings().await.unwrap().len();
+            s.close().await;
+            n
+        });
+        assert_eq!(n, 0);
+    }
+    assert!(!data.exists() || std::fs::read_dir(&data).unwrap().next().is_none());
+}
