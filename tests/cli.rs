@@ -39,7 +39,7 @@ fn migrate_then_info() {
         "--db".as_ref(),
         db,
     ]));
-    assert!(String::from_utf8_lossy(&stdout).contains("schema version 1"));
+    assert!(String::from_utf8_lossy(&stdout).contains("schema version 2"));
     let stdout = succeeds(urbanflow([
         OsStr::new("db"),
         "info".as_ref(),
@@ -48,7 +48,7 @@ fn migrate_then_info() {
         db,
     ]));
     let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
-    assert_eq!(v["schema_version"], 1);
+    assert_eq!(v["schema_version"], 2);
     assert_eq!(v["recordings"].as_array().unwrap().len(), 0);
 }
 

@@ -8,9 +8,11 @@
 //! - [`track`]: the tracking bench (detections to tracks, scored against the truth).
 //! - [`labels`]: the label bench (tracks, site, road frame, maneuvers, pairs, scored).
 //! - [`ort_runtime`]: finding and loading the ONNX Runtime library.
+//! - [`batch`]: `batch`, the cron worker over folders of videos (jobs, claims, heartbeats).
 //! - [`worker`]: `run`, one video through every stage into the database and the data directory.
 //! - [`cvmat`]: conversions between our geometry and OpenCV matrices.
 
+pub mod batch;
 pub mod cvmat;
 pub mod detect;
 pub mod labels;

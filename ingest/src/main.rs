@@ -8,7 +8,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use urbanflow_ingest::stabilize::{self, Method};
 use urbanflow_ingest::synth::{self, Codec, Scenario, SynthConfig};
-use urbanflow_ingest::{detect, labels, track, worker};
+use urbanflow_ingest::{batch, detect, labels, track, worker};
 
 #[derive(Parser)]
 #[command(name = "urbanflow-ingest", version, about = "UrbanFlow ingest worker")]
@@ -66,6 +66,28 @@ enum Command {
         db: PathBuf,
         #[arg(long, default_value = "data")]
         data_dir: PathBuf,
+        #[command(flatten)]
+        detector: DetectorArgs,
+    },
+    /// Ingest every new video under the folders (for cron): jobs by content hash, one
+    /// worker per video at a time, a bad file fails its own job and the batch goes on.
+    /// Exit status 1 when any video failed.
+    Batch {
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// The site file for videos without their own (NAME.site.json or site.json
+        /// next to them).
+        #[arg(long)]
+        site: Option<PathBuf>,
+        #[arg(long)]
+        m_per_px: Option<f64>,
+        #[arg(long, default_value = "data/urbanflow.db")]
+        db: PathBuf,
+        #[arg(long, default_value = "data")]
+        data_dir: PathBuf,
+        /// Try the videos that failed before again.
+        #[arg(long)]
+        retry_failed: bool,
         #[command(flatten)]
         detector: DetectorArgs,
     },
@@ -227,10 +249,23 @@ enum BenchStage {
     },
 }
 
+/// A batch in which some video failed: the summary is printed, the exit status is 1.
+#[derive(Debug)]
+struct SomeFailed(usize);
+
+impl std::fmt::Display for SomeFailed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} video(s) failed", self.0)
+    }
+}
+
+impl std::error::Error for SomeFailed {}
+
 fn main() -> std::process::ExitCode {
     init_logging();
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<SomeFailed>().is_some() => std::process::ExitCode::FAILURE,
         Err(e) => {
             eprintln!("error: {e:#}");
             std::process::ExitCode::FAILURE
@@ -564,6 +599,65 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Batch {
+            dirs,
+            site,
+            m_per_px,
+            db,
+            data_dir,
+            retry_failed,
+            detector,
+        } => {
+            let opts = batch::BatchOptions {
+                dirs,
+                retry_failed,
+                run: worker::RunOptions {
+                    site,
+                    m_per_px,
+                    db,
+                    data_dir,
+                    detector: detector.choice()?,
+                },
+            };
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()?;
+            let bar = progress_bar_of("batch", "videos");
+            let report = rt.block_on(batch::run(&opts, &mut |k, n, v| {
+                if let Some(b) = &bar {
+                    b.set_length(n as u64);
+                    b.set_position(k as u64);
+                    b.set_message(v.display().to_string());
+                }
+            }))?;
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            for (v, o) in &report.files {
+                let line = match o {
+                    batch::FileOutcome::Ingested { recording, seconds } => {
+                        format!("ingested as recording {recording} in {seconds:.1} s")
+                    }
+                    batch::FileOutcome::AlreadyIngested { recording } => {
+                        format!("already recording {recording}")
+                    }
+                    batch::FileOutcome::RunningElsewhere => {
+                        "being ingested by another worker".into()
+                    }
+                    batch::FileOutcome::SkippedFailed(e) => {
+                        format!("failed before, not retried (--retry-failed): {e}")
+                    }
+                    batch::FileOutcome::Failed(e) => format!("FAILED: {e}"),
+                };
+                println!("{}: {line}", v.display());
+            }
+            println!("{}", report.summary());
+            if report.failed() > 0 {
+                return Err(SomeFailed(report.failed()).into());
+            }
+            Ok(())
+        }
         Command::Detect {
             video,
             out,
@@ -733,12 +827,18 @@ fn save_detections(dir: &std::path::Path, run: &detect::VideoDetections) -> Resu
 
 /// A progress bar on a terminal; nothing otherwise (logs carry the news there).
 fn progress_bar(what: &str) -> Option<ProgressBar> {
+    progress_bar_of(what, "frames")
+}
+
+/// A progress bar counting `unit`s, on a terminal only.
+fn progress_bar_of(what: &str, unit: &str) -> Option<ProgressBar> {
     if !std::io::stderr().is_terminal() {
         return None;
     }
     let b = ProgressBar::new(0);
-    let template =
-        format!("{{spinner}} {what} [{{bar:40}}] {{pos}}/{{len}} frames {{per_sec}} eta {{eta}}");
+    let template = format!(
+        "{{spinner}} {what} [{{bar:40}}] {{pos}}/{{len}} {unit} {{per_sec}} eta {{eta}} {{msg}}"
+    );
     b.set_style(ProgressStyle::with_template(&template).expect("valid template"));
     Some(b)
 }

@@ -69,45 +69,51 @@ pub fn sha256_file(path: &Path) -> Result<String> {
     Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
 }
 
-/// Runs every stage on `video` and stores the recording.
-pub async fn run(
-    video: &Path,
-    opts: &RunOptions,
-    progress: &mut dyn FnMut(&str, u64, u64),
-) -> Result<RunOutcome> {
-    let t0 = Instant::now();
+/// A video processed and its files staged, not yet stored.
+pub struct Processed {
+    pub recording: Recording,
+    /// The staged files (a hidden folder under the data directory).
+    pub staging: PathBuf,
+    pub timings: Vec<(&'static str, f64)>,
+    pub site_notes: Vec<String>,
+}
+
+/// The site file and the scale a run uses.
+fn site_and_scale(opts: &RunOptions) -> Result<(Option<SiteModel>, f64)> {
     let site_file = match &opts.site {
         Some(p) => Some(SiteModel::read(p)?),
         None => None,
     };
     let m_per_px = match (&site_file, opts.m_per_px) {
-        (Some(s), None) => s.m_per_px,
         (Some(s), Some(k)) if (s.m_per_px - k).abs() > 1e-9 => bail!(
             "--m-per-px {k} contradicts the site file's m_per_px {}",
             s.m_per_px
         ),
-        (Some(s), Some(_)) => s.m_per_px,
+        (Some(s), _) => s.m_per_px,
         (None, Some(k)) if k.is_finite() && k > 0.0 => k,
         (None, Some(k)) => bail!("--m-per-px must be a positive number, not {k}"),
         (None, None) => bail!(
             "the scale is unknown: give a site file (--site) or the metres per pixel (--m-per-px)"
         ),
     };
-    let sha = sha256_file(video)?;
-    let store = Store::open(&opts.db).await?;
-    if let Some(id) = existing(&store, &sha).await? {
-        store.close().await;
-        return Ok(RunOutcome::AlreadyIngested { recording: id });
-    }
-    let t_hash = t0.elapsed().as_secs_f64();
+    Ok((site_file, m_per_px))
+}
 
+/// Every stage on `video` (content hash `sha`), its files staged under the data
+/// directory. Blocking (minutes): run it off any async executor's threads.
+pub fn process(
+    video: &Path,
+    sha: &str,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(&str, u64, u64),
+) -> Result<Processed> {
+    let (site_file, m_per_px) = site_and_scale(opts)?;
     let mut dopts = DetectOptions::new(m_per_px);
     dopts.detector = opts.detector.clone();
     let run = detect::detect_video(video, &dopts, progress)?;
     let info = crate::video::FrameSource::open(video)?.info;
     let n_frames = run.stabilization.alignments.len() as u32;
     let fps = info.fps;
-
     let t1 = Instant::now();
     let cfg = TrackingConfig::default();
     let (site, mut tracked) = match site_file {
@@ -156,7 +162,7 @@ pub async fn run(
                 .map(|s| s.to_string_lossy().to_string())
                 .unwrap_or_default(),
             video_path: video.display().to_string(),
-            video_sha256: sha,
+            video_sha256: sha.to_string(),
             fps,
             width_px: info.width,
             height_px: info.height,
@@ -185,32 +191,81 @@ pub async fn run(
     }
     std::fs::create_dir_all(&staging)?;
     write_files(&staging, &run, &site)?;
-    let id = store.write_recording(&rec).await?;
-    store.close().await;
-    let dir = opts.data_dir.join(format!("recording={}", id.0));
-    if dir.exists() {
-        std::fs::remove_dir_all(&dir)?;
-    }
-    std::fs::rename(&staging, &dir)
-        .with_context(|| format!("cannot move {} to {}", staging.display(), dir.display()))?;
-    let t_store = t2.elapsed().as_secs_f64();
-    Ok(RunOutcome::Ingested(Ingested {
-        recording: id,
-        tracks: rec.tracks.len(),
-        points: rec.points.len(),
-        pairs: rec.pairs.len(),
-        dir,
-        seconds: t0.elapsed().as_secs_f64(),
+    Ok(Processed {
+        recording: rec,
+        staging,
         timings: vec![
-            ("hash", t_hash),
             ("stabilize", run.times.stabilize_s),
             ("background", run.times.background_s),
             ("detect", run.times.detect_s),
             ("track_and_label", t_label),
-            ("store", t_store),
+            ("stage_files", t2.elapsed().as_secs_f64()),
         ],
         site_notes: site.notes.clone(),
-    }))
+    })
+}
+
+/// Stores a processed video (one transaction) and moves its files to
+/// `recording=<id>/`.
+pub async fn commit(store: &Store, p: Processed, data_dir: &Path) -> Result<Ingested> {
+    let t = Instant::now();
+    let id = store.write_recording(&p.recording).await?;
+    let dir = data_dir.join(format!("recording={}", id.0));
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir)?;
+    }
+    std::fs::rename(&p.staging, &dir)
+        .with_context(|| format!("cannot move {} to {}", p.staging.display(), dir.display()))?;
+    let mut timings = p.timings;
+    timings.push(("store", t.elapsed().as_secs_f64()));
+    Ok(Ingested {
+        recording: id,
+        tracks: p.recording.tracks.len(),
+        points: p.recording.points.len(),
+        pairs: p.recording.pairs.len(),
+        dir,
+        seconds: timings.iter().map(|(_, s)| s).sum(),
+        timings,
+        site_notes: p.site_notes,
+    })
+}
+
+/// Runs every stage on `video` and stores the recording (`urbanflow-ingest run`).
+pub async fn run(
+    video: &Path,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(&str, u64, u64),
+) -> Result<RunOutcome> {
+    let t0 = Instant::now();
+    site_and_scale(opts)?;
+    let sha = sha256_file(video)?;
+    let store = Store::open(&opts.db).await?;
+    if let Some(id) = existing(&store, &sha).await? {
+        store.close().await;
+        recover_staged(&opts.data_dir, &sha, id)?;
+        return Ok(RunOutcome::AlreadyIngested { recording: id });
+    }
+    let processed = process(video, &sha, opts, progress);
+    let out = match processed {
+        Ok(p) => commit(&store, p, &opts.data_dir).await,
+        Err(e) => Err(e),
+    };
+    store.close().await;
+    let mut ing = out?;
+    ing.seconds = t0.elapsed().as_secs_f64();
+    Ok(RunOutcome::Ingested(ing))
+}
+
+/// Moves the staged files of a video that is recording `id` into place, when a worker
+/// died between the commit and the move.
+pub fn recover_staged(data_dir: &Path, sha: &str, id: RecordingId) -> Result<()> {
+    let staging = data_dir.join(format!(".staging-{}", &sha[..16.min(sha.len())]));
+    let dir = data_dir.join(format!("recording={}", id.0));
+    if staging.is_dir() && !dir.exists() {
+        std::fs::rename(&staging, &dir)
+            .with_context(|| format!("cannot move {} to {}", staging.display(), dir.display()))?;
+    }
+    Ok(())
 }
 
 async fn existing(store: &Store, sha: &str) -> Result<Option<RecordingId>> {

@@ -4,6 +4,7 @@
 //! Settings follow the design: WAL journal (readers never block the one writer),
 //! synchronous NORMAL, foreign keys on, a busy timeout. The API opens the file read-only.
 
+pub mod jobs;
 mod read;
 mod write;
 
