@@ -14,7 +14,7 @@ use anyhow::Result;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use urbanflow::store::Store;
-use urbanflow::store::jobs::Claim;
+use urbanflow::store::jobs::{Claim, ClaimRequest};
 
 /// File name extensions taken for videos.
 pub const VIDEO_EXTENSIONS: &[&str] = &[
@@ -184,16 +184,17 @@ async fn one(
         "detector": run_opts.detector.name(),
     })
     .to_string();
+    let path = video.display().to_string();
     let claim = store
-        .claim_job(
-            &video.display().to_string(),
+        .claim_job(&ClaimRequest {
+            path: &path,
             sha,
-            urbanflow::VERSION,
-            &config,
+            tool_version: urbanflow::VERSION,
+            config_json: &config,
             pid,
-            STALE_S,
-            opts.retry_failed,
-        )
+            stale_s: STALE_S,
+            retry_failed: opts.retry_failed,
+        })
         .await?;
     let job = match claim {
         Claim::Claimed(id) => id,

@@ -36,6 +36,28 @@ pub struct JobRow {
     pub heartbeat_at: Option<String>,
 }
 
+/// Who claims which video.
+#[derive(Debug, Clone, Copy)]
+pub struct ClaimRequest<'a> {
+    pub path: &'a str,
+    pub sha: &'a str,
+    pub tool_version: &'a str,
+    pub config_json: &'a str,
+    /// The claiming process.
+    pub pid: i64,
+    /// A running job silent for this long has lost its worker, s.
+    pub stale_s: u32,
+    pub retry_failed: bool,
+}
+
+#[derive(sqlx::FromRow)]
+struct JobState {
+    status: String,
+    error: Option<String>,
+    worker_pid: Option<i64>,
+    recording_id: Option<i64>,
+}
+
 impl Store {
     /// Records a video as queued unless it has a job already.
     pub async fn queue_job(
@@ -56,19 +78,19 @@ impl Store {
         Ok(())
     }
 
-    /// Claims the job of a video for this process (`pid`): a queued job, a failed one
-    /// when `retry_failed`, a running one whose heartbeat is older than `stale_s`, or a
-    /// new one.
-    pub async fn claim_job(
-        &self,
-        path: &str,
-        sha: &str,
-        tool_version: &str,
-        config_json: &str,
-        pid: i64,
-        stale_s: u32,
-        retry_failed: bool,
-    ) -> Result<Claim, StoreError> {
+    /// Claims the job of a video for this process: a queued job, a failed one when
+    /// `retry_failed`, a running one whose heartbeat is older than `stale_s`, or a new
+    /// one.
+    pub async fn claim_job(&self, req: &ClaimRequest<'_>) -> Result<Claim, StoreError> {
+        let ClaimRequest {
+            path,
+            sha,
+            tool_version,
+            config_json,
+            pid,
+            stale_s,
+            retry_failed,
+        } = *req;
         let rec: Option<i64> =
             sqlx::query_scalar("SELECT id FROM recordings WHERE video_sha256 = ?")
                 .bind(sha)
@@ -108,20 +130,23 @@ impl Store {
             if let Some(id) = claimed {
                 return Ok(Claim::Claimed(id));
             }
-            let row: Option<(String, Option<String>, Option<i64>, Option<i64>)> = sqlx::query_as(
+            let row: Option<JobState> = sqlx::query_as(
                 "SELECT status, error, worker_pid, recording_id FROM jobs WHERE video_sha256 = ?",
             )
             .bind(sha)
             .fetch_optional(&self.pool)
             .await?;
             match row {
-                Some((s, _, pid, _)) if s == "running" => {
-                    return Ok(Claim::RunningElsewhere { pid });
+                Some(j) if j.status == "running" => {
+                    return Ok(Claim::RunningElsewhere { pid: j.worker_pid });
                 }
-                Some((s, e, _, _)) if s == "failed" => {
-                    return Ok(Claim::FailedBefore(e.unwrap_or_default()));
+                Some(j) if j.status == "failed" => {
+                    return Ok(Claim::FailedBefore(j.error.unwrap_or_default()));
                 }
-                Some((s, _, _, Some(r))) if s == "done" => {
+                Some(JobState {
+                    recording_id: Some(r),
+                    ..
+                }) => {
                     return Ok(Claim::AlreadyIngested(RecordingId(r)));
                 }
                 Some(_) => {}
