@@ -6,6 +6,7 @@
 //! - [`stabilize`]: every frame registered to the reference frame.
 //! - [`detect`]: vehicles as oriented boxes, classical (background) or ONNX models.
 //! - [`track`]: the tracking bench (detections to tracks, scored against the truth).
+//! - [`eval`]: every stage's figures for an ingested recording against a truth folder.
 //! - [`labels`]: the label bench (tracks, site, road frame, maneuvers, pairs, scored).
 //! - [`ort_runtime`]: finding and loading the ONNX Runtime library.
 //! - [`batch`]: `batch`, the cron worker over folders of videos (jobs, claims, heartbeats).
@@ -15,6 +16,7 @@
 pub mod batch;
 pub mod cvmat;
 pub mod detect;
+pub mod eval;
 pub mod labels;
 pub mod ort_runtime;
 pub mod stabilize;

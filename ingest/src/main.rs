@@ -8,7 +8,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use urbanflow_ingest::stabilize::{self, Method};
 use urbanflow_ingest::synth::{self, Codec, Scenario, SynthConfig};
-use urbanflow_ingest::{batch, detect, labels, track, worker};
+use urbanflow_ingest::{batch, detect, eval, labels, track, worker};
 
 #[derive(Parser)]
 #[command(name = "urbanflow-ingest", version, about = "UrbanFlow ingest worker")]
@@ -90,6 +90,19 @@ enum Command {
         retry_failed: bool,
         #[command(flatten)]
         detector: DetectorArgs,
+    },
+    /// The figures of every stage for an ingested recording against its ground truth.
+    Eval {
+        #[arg(long)]
+        truth: PathBuf,
+        #[arg(long, default_value = "data/urbanflow.db")]
+        db: PathBuf,
+        #[arg(long, default_value = "data")]
+        data_dir: PathBuf,
+        #[arg(long)]
+        recording: i64,
+        #[arg(long)]
+        json: bool,
     },
     /// Evaluate a stage against the ground truth of a synthetic recording.
     Bench {
@@ -655,6 +668,24 @@ fn run(cli: Cli) -> Result<()> {
             println!("{}", report.summary());
             if report.failed() > 0 {
                 return Err(SomeFailed(report.failed()).into());
+            }
+            Ok(())
+        }
+        Command::Eval {
+            truth,
+            db,
+            data_dir,
+            recording,
+            json,
+        } => {
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()?;
+            let report = rt.block_on(eval::run(&truth, &db, &data_dir, recording))?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", eval::format_table(&report));
             }
             Ok(())
         }

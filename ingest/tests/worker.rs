@@ -1,6 +1,7 @@
 //! `urbanflow-ingest run`: a synthetic video through every stage into a real SQLite file
-//! and the data directory; the same video again is recognised by its content; bad input
-//! fails with a clear message and leaves nothing behind.
+//! and the data directory, and `eval` of what was stored; the same video again is
+//! recognised by its content; bad input fails with a clear message and leaves nothing
+//! behind.
 
 mod common;
 
@@ -61,6 +62,59 @@ async fn a_video_lands_whole_in_the_database_and_only_once() {
     assert_eq!(rec.meta.config["site"], "file");
     assert_eq!(rec.meta.tool_version, urbanflow::VERSION);
     store.close().await;
+    // Every stage's figures for the stored recording, against the truth.
+    let out = Command::new(env!("CARGO_BIN_EXE_urbanflow-ingest"))
+        .args(["eval", "--json", "--recording", "1", "--truth"])
+        .arg(dir.path())
+        .arg("--db")
+        .arg(&db)
+        .arg("--data-dir")
+        .arg(&data)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for (section, keys) in [
+        (
+            "stabilization",
+            &["corner_err_px_median", "corner_err_px_p99"][..],
+        ),
+        ("detection", &["precision", "recall", "mean_iou"]),
+        (
+            "tracking",
+            &[
+                "mota",
+                "idf1",
+                "id_switches",
+                "pos_rmse_m",
+                "speed_rmse_mps",
+            ],
+        ),
+        ("labels", &["maneuver_accuracy", "lane_accuracy"]),
+        (
+            "pairs",
+            &[
+                "pair_precision",
+                "pair_recall",
+                "first_through_accuracy",
+                "pet_mae_s",
+            ],
+        ),
+    ] {
+        for k in keys {
+            assert!(j[section].get(*k).is_some(), "{section}.{k} missing: {j}");
+        }
+    }
+    assert!(
+        j["stabilization"]["corner_err_px_median"].as_f64().unwrap() < 0.5,
+        "{j}"
+    );
+    assert!(j["detection"]["recall"].as_f64().unwrap() > 0.5, "{j}");
+    assert!(j["labels"]["lane_accuracy"].as_f64().unwrap() > 0.9, "{j}");
     // Again, and under another name: recognised by content.
     let copy = dir.path().join("copy.mp4");
     std::fs::copy(&video, &copy).unwrap();

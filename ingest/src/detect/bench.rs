@@ -84,6 +84,35 @@ fn ratio(a: usize, b: usize) -> f64 {
 
 /// Scores detections against the truth.
 pub fn score(truth: &Truth, run: &VideoDetections, detector: &str) -> DetectReport {
+    let scored_frames: std::collections::HashSet<u32> = run
+        .stabilization
+        .alignments
+        .iter()
+        .enumerate()
+        .filter(|(_, a)| a.ok)
+        .map(|(i, _)| i as u32)
+        .collect();
+    let mut r = score_detections(truth, &run.detections, &scored_frames, detector);
+    let total_s = run.times.total_s();
+    r.fps = if total_s > 0.0 {
+        run.stabilization.alignments.len() as f64 / total_s
+    } else {
+        0.0
+    };
+    r.stabilize_s = run.times.stabilize_s;
+    r.background_s = run.times.background_s;
+    r.detect_s = run.times.detect_s;
+    r
+}
+
+/// Scores detections on the frames `scored_frames` (those that were aligned); the
+/// speed fields are left 0.
+pub fn score_detections(
+    truth: &Truth,
+    detections: &[Detection],
+    scored_frames: &std::collections::HashSet<u32>,
+    detector: &str,
+) -> DetectReport {
     let m = &truth.meta;
     let world = WorldFromRef {
         m_per_px: m.m_per_px,
@@ -93,17 +122,9 @@ pub fn score(truth: &Truth, run: &VideoDetections, detector: &str) -> DetectRepo
     for r in &truth.tracks {
         by_frame.entry(r.frame).or_default().0.push(r);
     }
-    for d in &run.detections {
+    for d in detections {
         by_frame.entry(d.frame).or_default().1.push(d);
     }
-    let scored_frames: std::collections::HashSet<u32> = run
-        .stabilization
-        .alignments
-        .iter()
-        .enumerate()
-        .filter(|(_, a)| a.ok)
-        .map(|(i, _)| i as u32)
-        .collect();
     let (mut all, mut stopped, mut moving) = (Tally::default(), Tally::default(), Tally::default());
     let mut classes: BTreeMap<VehicleClass, Tally> = BTreeMap::new();
     let (mut tp, mut fp) = (0usize, 0usize);
@@ -186,12 +207,11 @@ pub fn score(truth: &Truth, run: &VideoDetections, detector: &str) -> DetectRepo
         }
     }
     let frames = scored_frames.len();
-    let total_s = run.times.total_s();
     DetectReport {
         detector: detector.to_string(),
         frames,
         truth_rows: all.rows,
-        detections: run.detections.len(),
+        detections: detections.len(),
         precision: ratio(tp, tp + fp),
         recall: all.recall(),
         recall_stopped: stopped.recall(),
@@ -201,11 +221,7 @@ pub fn score(truth: &Truth, run: &VideoDetections, detector: &str) -> DetectRepo
         } else {
             all.iou_sum / all.found as f64
         },
-        fps: if total_s > 0.0 {
-            run.stabilization.alignments.len() as f64 / total_s
-        } else {
-            0.0
-        },
+        fps: 0.0,
         missed_unseen: unseen,
         missed_low_iou: low_iou,
         per_class: classes
@@ -226,9 +242,9 @@ pub fn score(truth: &Truth, run: &VideoDetections, detector: &str) -> DetectRepo
                 )
             })
             .collect(),
-        stabilize_s: run.times.stabilize_s,
-        background_s: run.times.background_s,
-        detect_s: run.times.detect_s,
+        stabilize_s: 0.0,
+        background_s: 0.0,
+        detect_s: 0.0,
     }
 }
 
