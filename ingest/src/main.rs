@@ -234,6 +234,16 @@ enum BenchStage {
         #[command(flatten)]
         detector: DetectorArgs,
     },
+    /// The whole pipeline against decoding alone (same file, same run), stage shares,
+    /// peak memory.
+    Pipeline {
+        #[arg(long)]
+        truth: PathBuf,
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        detector: DetectorArgs,
+    },
     /// Labels: maneuvers, sections and lanes, interacting pairs, who went first, PET —
     /// the whole chain, with the site from a file or inferred from the tracks.
     Labels {
@@ -686,6 +696,22 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
                 print!("{}", eval::format_table(&report));
+            }
+            Ok(())
+        }
+        Command::Bench {
+            stage:
+                BenchStage::Pipeline {
+                    truth,
+                    json,
+                    detector,
+                },
+        } => {
+            let report = urbanflow_ingest::pipeline_bench::run(&truth, detector.choice()?)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", urbanflow_ingest::pipeline_bench::format_table(&report));
             }
             Ok(())
         }

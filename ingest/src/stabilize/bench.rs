@@ -85,7 +85,7 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 
 /// Decode-only throughput of the file, frames/s: the best of two passes, so that a cold
 /// file cache does not flatter the methods measured against it.
-fn decode_fps(video: &Path) -> Result<f64> {
+pub fn decode_fps(video: &Path) -> Result<f64> {
     let mut best: f64 = 0.0;
     for _ in 0..2 {
         let t = Instant::now();

@@ -1,0 +1,81 @@
+//! `bench pipeline`: the whole ingest of one video (every stage up to the staged files,
+//! not the database) against decoding the same file alone, in the same run: frames per
+//! second of each, their ratio, each stage's share of the time, and the peak resident
+//! memory of the process.
+
+use crate::detect::DetectorChoice;
+use crate::worker::{self, RunOptions};
+use anyhow::Result;
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+use urbanflow::truth::TruthPaths;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct PipelineReport {
+    pub frames: u32,
+    pub decode_only_fps: f64,
+    pub pipeline_fps: f64,
+    /// pipeline_fps / decode_only_fps.
+    pub ratio: f64,
+    /// Stage name and share of the pipeline's wall time.
+    pub stage_shares: Vec<(String, f64)>,
+    /// Peak resident set size of the process, MiB (VmHWM).
+    pub peak_rss_mib: f64,
+}
+
+/// The peak resident set size of this process so far, MiB (Linux: VmHWM).
+pub fn peak_rss_mib() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+/// Runs the bench on the truth folder's video with its `site.json` (or the truth's scale
+/// and an inferred site).
+pub fn run(truth_dir: &Path, detector: DetectorChoice) -> Result<PipelineReport> {
+    let truth = urbanflow::truth::Truth::read(truth_dir)?;
+    let video = TruthPaths::new(truth_dir).video();
+    let decode = crate::stabilize::bench::decode_fps(&video)?;
+    let site = truth_dir.join("site.json");
+    let tmp = std::env::temp_dir().join(format!("urbanflow-bench-{}", std::process::id()));
+    let opts = RunOptions {
+        site: site.is_file().then_some(site),
+        m_per_px: (!truth_dir.join("site.json").is_file()).then_some(truth.meta.m_per_px),
+        db: tmp.join("unused.db"),
+        data_dir: tmp.clone(),
+        detector,
+    };
+    let t = Instant::now();
+    let sha = worker::sha256_file(&video)?;
+    let hash_s = t.elapsed().as_secs_f64();
+    let p = worker::process(&video, &sha, &opts, &mut |_, _, _| {})?;
+    let total = t.elapsed().as_secs_f64();
+    std::fs::remove_dir_all(&tmp).ok();
+    let frames = p.recording.meta.n_frames;
+    let mut shares = vec![("hash".to_string(), hash_s / total)];
+    shares.extend(p.timings.iter().map(|(k, v)| (k.to_string(), v / total)));
+    let pipeline = frames as f64 / total;
+    Ok(PipelineReport {
+        frames,
+        decode_only_fps: decode,
+        pipeline_fps: pipeline,
+        ratio: pipeline / decode,
+        stage_shares: shares,
+        peak_rss_mib: peak_rss_mib().unwrap_or(f64::NAN),
+    })
+}
+
+pub fn format_table(r: &PipelineReport) -> String {
+    let mut s = format!(
+        "{} frames: decode only {:.1} frames/s, whole pipeline {:.1} frames/s, ratio {:.3}\n",
+        r.frames, r.decode_only_fps, r.pipeline_fps, r.ratio
+    );
+    s.push_str(&format!("{:<16} {:>7}\n", "stage", "share"));
+    for (k, v) in &r.stage_shares {
+        s.push_str(&format!("{:<16} {:>6.1}%\n", k, 100.0 * v));
+    }
+    s.push_str(&format!("peak RSS {:.0} MiB\n", r.peak_rss_mib));
+    s
+}
