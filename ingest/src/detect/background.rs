@@ -34,6 +34,8 @@ pub struct BackgroundConfig {
     pub ambiguity_open_px: i32,
     /// The square over which the local road colour is averaged, px.
     pub road_window_px: i32,
+    /// The samples together hold at most this many bytes (4K frames: 30 samples).
+    pub max_sample_bytes: usize,
 }
 
 impl Default for BackgroundConfig {
@@ -46,6 +48,7 @@ impl Default for BackgroundConfig {
             min_runs: 2,
             ambiguity_open_px: 7,
             road_window_px: 41,
+            max_sample_bytes: 768 << 20,
         }
     }
 }
@@ -89,14 +92,21 @@ impl BackgroundBuilder {
     }
 
     /// How many samples to take of a recording of `n_frames` frames at `fps`.
-    pub fn sample_count(cfg: &BackgroundConfig, n_frames: u64, fps: f64) -> usize {
+    pub fn sample_count(
+        cfg: &BackgroundConfig,
+        n_frames: u64,
+        fps: f64,
+        width: usize,
+        height: usize,
+    ) -> usize {
         let fps = if fps.is_finite() && fps > 0.0 {
             fps
         } else {
             30.0
         };
         let spaced = (n_frames as f64 / (fps * cfg.min_interval_s)).floor() as usize;
-        cfg.samples.min(spaced).max(3)
+        let fit = cfg.max_sample_bytes / (3 * width * height).max(1);
+        cfg.samples.min(spaced).min(fit).max(3)
     }
 
     pub fn len(&self) -> usize {

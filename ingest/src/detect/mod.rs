@@ -194,7 +194,7 @@ pub fn detect_video(
         video,
         opts.method,
         opts.downsample,
-        BackgroundBuilder::sample_count(&opts.background, info.frame_count, info.fps),
+        BackgroundBuilder::sample_count(&opts.background, info.frame_count, info.fps, w, h),
         |_, bgr, a| {
             let ref_from_frame = a
                 .frame_from_ref
