@@ -8,6 +8,7 @@
 //! - [`track`]: the tracking bench (detections to tracks, scored against the truth).
 //! - [`eval`]: every stage's figures for an ingested recording against a truth folder.
 //! - [`labels`]: the label bench (tracks, site, road frame, maneuvers, pairs, scored).
+//! - [`parquet`]: a recording's tracks, points and pairs as Parquet files (polars).
 //! - [`pipeline_bench`]: whole-pipeline throughput against decoding alone, stage shares, peak memory.
 //! - [`ort_runtime`]: finding and loading the ONNX Runtime library.
 //! - [`batch`]: `batch`, the cron worker over folders of videos (jobs, claims, heartbeats).
@@ -20,6 +21,7 @@ pub mod detect;
 pub mod eval;
 pub mod labels;
 pub mod ort_runtime;
+pub mod parquet;
 pub mod pipeline_bench;
 pub mod stabilize;
 pub mod synth;

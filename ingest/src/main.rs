@@ -711,7 +711,10 @@ fn run(cli: Cli) -> Result<()> {
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
-                print!("{}", urbanflow_ingest::pipeline_bench::format_table(&report));
+                print!(
+                    "{}",
+                    urbanflow_ingest::pipeline_bench::format_table(&report)
+                );
             }
             Ok(())
         }

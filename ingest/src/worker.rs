@@ -3,7 +3,7 @@
 //! and interacting pairs — into the database (one transaction: the recording is visible
 //! whole or not at all) and its files under the data directory
 //! (`recording=<id>/background.png`, `stabilization.csv`, `site.json`,
-//! `detections.csv`).
+//! `detections.csv`, and `tracks.parquet`, `points.parquet`, `pairs.parquet`).
 
 use crate::detect::{self, DetectOptions, DetectorChoice};
 use anyhow::{Context, Result, bail};
@@ -191,6 +191,7 @@ pub fn process(
     }
     std::fs::create_dir_all(&staging)?;
     write_files(&staging, &run, &site)?;
+    crate::parquet::write_recording(&staging, &rec)?;
     Ok(Processed {
         recording: rec,
         staging,

@@ -47,6 +47,9 @@ async fn a_video_lands_whole_in_the_database_and_only_once() {
         "stabilization.csv",
         "detections.csv",
         "site.json",
+        "tracks.parquet",
+        "points.parquet",
+        "pairs.parquet",
     ] {
         assert!(data.join("recording=1").join(f).is_file(), "{f}");
     }
@@ -62,6 +65,27 @@ async fn a_video_lands_whole_in_the_database_and_only_once() {
     assert_eq!(rec.meta.config["site"], "file");
     assert_eq!(rec.meta.tool_version, urbanflow::VERSION);
     store.close().await;
+    // The Parquet files hold the same rows.
+    use polars::prelude::{ParquetReader, SerReader};
+    let read = |f: &str| {
+        ParquetReader::new(std::fs::File::open(data.join("recording=1").join(f)).unwrap())
+            .finish()
+            .unwrap()
+    };
+    let points = read("points.parquet");
+    assert_eq!(points.height(), rec.points.len());
+    for c in [
+        "track_id",
+        "frame",
+        "x_m",
+        "section_id",
+        "lane_id",
+        "interpolated",
+    ] {
+        assert!(points.column(c).is_ok(), "{c}");
+    }
+    assert_eq!(read("tracks.parquet").height(), rec.tracks.len());
+    assert_eq!(read("pairs.parquet").height(), rec.pairs.len());
     // Every stage's figures for the stored recording, against the truth.
     let out = Command::new(env!("CARGO_BIN_EXE_urbanflow-ingest"))
         .args(["eval", "--json", "--recording", "1", "--truth"])
