@@ -106,3 +106,19 @@ pub struct RecordingSummary {
     pub n_pairs: u64,
     pub created_at: String,
 }
+
+/// Points sorted by (track, frame) cut into each track's run, in order.
+pub fn runs_by_track(points: &[TrackPoint]) -> Vec<&[TrackPoint]> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < points.len() {
+        let id = points[i].track_id;
+        let j = points[i..]
+            .iter()
+            .position(|p| p.track_id != id)
+            .map_or(points.len(), |k| i + k);
+        out.push(&points[i..j]);
+        i = j;
+    }
+    out
+}

@@ -182,6 +182,37 @@ impl DetectorArgs {
     }
 }
 
+/// Where a bench's detections come from: the video (default), a CSV, or the simulated
+/// detector.
+#[derive(clap::Args)]
+struct SourceArgs {
+    /// Track these detections (a `detect --out` CSV) instead of detecting.
+    #[arg(long, conflicts_with = "tracker_only")]
+    detections: Option<PathBuf>,
+    /// The tracker alone: detections made from the truth boxes with noise, dropouts,
+    /// occlusions and false alarms.
+    #[arg(long)]
+    tracker_only: bool,
+    /// Seed of the simulated detector (with --tracker-only).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+impl SourceArgs {
+    fn source<'a>(&'a self, video: &'a detect::DetectOptions) -> track::TrackSource<'a> {
+        if self.tracker_only {
+            track::TrackSource::Simulated(urbanflow::tracking::simulate::DetectorNoise {
+                seed: self.seed,
+                ..Default::default()
+            })
+        } else if let Some(p) = &self.detections {
+            track::TrackSource::Csv(p)
+        } else {
+            track::TrackSource::Video(video)
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum BenchStage {
     /// Stabilization: every method and down-sampling, like the paper's Table I.
@@ -217,16 +248,8 @@ enum BenchStage {
         truth: PathBuf,
         #[arg(long)]
         json: bool,
-        /// Track these detections (a `detect --out` CSV) instead of detecting.
-        #[arg(long, conflicts_with = "tracker_only")]
-        detections: Option<PathBuf>,
-        /// The tracker alone: detections made from the truth boxes with noise, dropouts,
-        /// occlusions and false alarms.
-        #[arg(long)]
-        tracker_only: bool,
-        /// Seed of the simulated detector (with --tracker-only).
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        source: SourceArgs,
         /// Also write the tracks (tracks.txt) and the truth (gt.txt) in the MOTChallenge
         /// format here, and the detections when they were made.
         #[arg(long)]
@@ -255,15 +278,8 @@ enum BenchStage {
         /// is the truth's).
         #[arg(long)]
         site: Option<PathBuf>,
-        /// Track these detections (a `detect --out` CSV) instead of detecting.
-        #[arg(long, conflicts_with = "tracker_only")]
-        detections: Option<PathBuf>,
-        /// Detections made from the truth boxes with noise (the labelling measured apart
-        /// from the detector).
-        #[arg(long)]
-        tracker_only: bool,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        source: SourceArgs,
         /// Also write the site used (site.json) here.
         #[arg(long)]
         save: Option<PathBuf>,
@@ -470,9 +486,7 @@ fn run(cli: Cli) -> Result<()> {
                 BenchStage::Track {
                     truth,
                     json,
-                    detections,
-                    tracker_only,
-                    seed,
+                    source,
                     save,
                     detector,
                 },
@@ -480,16 +494,7 @@ fn run(cli: Cli) -> Result<()> {
             let t = urbanflow::truth::Truth::read(&truth)?;
             let mut opts = detect::DetectOptions::new(t.meta.m_per_px);
             opts.detector = detector.choice()?;
-            let source = if tracker_only {
-                track::TrackSource::Simulated(urbanflow::tracking::simulate::DetectorNoise {
-                    seed,
-                    ..Default::default()
-                })
-            } else if let Some(p) = &detections {
-                track::TrackSource::Csv(p)
-            } else {
-                track::TrackSource::Video(&opts)
-            };
+            let source = source.source(&opts);
             let mut bars = StageBars::default();
             let (report, tracked) = track::run(
                 &truth,
@@ -526,9 +531,7 @@ fn run(cli: Cli) -> Result<()> {
                     truth,
                     json,
                     site,
-                    detections,
-                    tracker_only,
-                    seed,
+                    source,
                     save,
                     detector,
                 },
@@ -536,16 +539,7 @@ fn run(cli: Cli) -> Result<()> {
             let t = urbanflow::truth::Truth::read(&truth)?;
             let mut opts = detect::DetectOptions::new(t.meta.m_per_px);
             opts.detector = detector.choice()?;
-            let source = if tracker_only {
-                track::TrackSource::Simulated(urbanflow::tracking::simulate::DetectorNoise {
-                    seed,
-                    ..Default::default()
-                })
-            } else if let Some(p) = &detections {
-                track::TrackSource::Csv(p)
-            } else {
-                track::TrackSource::Video(&opts)
-            };
+            let source = source.source(&opts);
             let choice = match &site {
                 Some(p) => labels::SiteChoice::File(p),
                 None => labels::SiteChoice::Infer,

@@ -121,18 +121,10 @@ pub fn label_tracks(site: &SiteModel, tracks: &mut [Track], points: &[TrackPoint
 }
 
 fn group(points: &[TrackPoint]) -> HashMap<TrackId, &[TrackPoint]> {
-    let mut out = HashMap::new();
-    let mut i = 0;
-    while i < points.len() {
-        let id = points[i].track_id;
-        let j = points[i..]
-            .iter()
-            .position(|p| p.track_id != id)
-            .map_or(points.len(), |k| i + k);
-        out.insert(id, &points[i..j]);
-        i = j;
-    }
-    out
+    crate::dataset::runs_by_track(points)
+        .into_iter()
+        .map(|run| (run[0].track_id, run))
+        .collect()
 }
 
 /// A vehicle's path: positions, cumulative arc length and times.

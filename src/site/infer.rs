@@ -173,17 +173,7 @@ pub fn infer_site(
     name: &str,
 ) -> SiteModel {
     let mut notes = vec!["inferred from the tracks (no site file)".to_string()];
-    let mut by_track: Vec<&[TrackPoint]> = Vec::new();
-    let mut i = 0;
-    while i < points.len() {
-        let id = points[i].track_id;
-        let j = points[i..]
-            .iter()
-            .position(|p| p.track_id != id)
-            .map_or(points.len(), |k| i + k);
-        by_track.push(&points[i..j]);
-        i = j;
-    }
+    let by_track = crate::dataset::runs_by_track(points);
     let length_of: HashMap<TrackId, f64> =
         tracks.iter().map(|t| (t.track_id, t.length_m)).collect();
 
