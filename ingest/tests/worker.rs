@@ -194,3 +194,44 @@ fn bad_input_fails_clearly_and_leaves_no_recording() {
     }
     assert!(!data.exists() || std::fs::read_dir(&data).unwrap().next().is_none());
 }
+
+#[tokio::test]
+async fn without_a_site_file_the_site_is_inferred_and_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    synth(dir.path(), "tee", 3, 12.0);
+    let video = dir.path().join("video.mp4");
+    let db = dir.path().join("u.db");
+    let data = dir.path().join("data");
+    let out = run(&[
+        video.as_os_str(),
+        "--m-per-px".as_ref(),
+        "0.1".as_ref(),
+        "--db".as_ref(),
+        db.as_os_str(),
+        "--data-dir".as_ref(),
+        data.as_os_str(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("site: inferred from the tracks"), "{text}");
+    let site = urbanflow::site::SiteModel::read(&data.join("recording=1/site.json")).unwrap();
+    assert_eq!(site.arms.len(), 3, "{site:?}");
+    let store = Store::open_read_only(&db).await.unwrap();
+    let rec = store
+        .read_recording(urbanflow::types::RecordingId(1))
+        .await
+        .unwrap();
+    store.close().await;
+    assert_eq!(rec.meta.config["site"], "inferred");
+    assert_eq!(
+        rec.meta.config["site_model"]["arms"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+}
