@@ -18,6 +18,10 @@ pub struct TrackingConfig {
     pub gap_clearance_m: f64,
     /// Tracks with fewer detections than this are dropped.
     pub min_observations: usize,
+    /// Tracks that never travel `min_travel_m` and were detected in fewer than this
+    /// share of the frames they span are dropped.
+    pub min_seen_share: f64,
+    pub min_travel_m: f64,
     /// A gap shorter than this is never a vehicle leaving and another taking its place, s.
     pub min_replaced_gap_s: f64,
 }
@@ -29,6 +33,8 @@ impl Default for TrackingConfig {
             smoother: SmoothConfig::default(),
             gap_clearance_m: 2.0,
             min_observations: 10,
+            min_seen_share: 0.4,
+            min_travel_m: 5.0,
             min_replaced_gap_s: 1.0,
         }
     }
@@ -90,7 +96,18 @@ pub fn track_detections(
     let pieces: Vec<Vec<(u32, Option<TrackObservation>)>> =
         split_impossible_gaps(&tracker.finish_all(), &per_frame, fps, cfg)
             .into_iter()
-            .filter(|p| p.iter().filter(|(_, o)| o.is_some()).count() >= cfg.min_observations)
+            .filter(|p| {
+                let seen: Vec<&TrackObservation> =
+                    p.iter().filter_map(|(_, o)| o.as_ref()).collect();
+                let span = (p[p.len() - 1].0 - p[0].0 + 1) as f64;
+                // What stands, mostly unseen, is no vehicle (a ghost, a fragment of a
+                // queue); a vehicle seen arriving and leaving has travelled.
+                let travelled = seen
+                    .iter()
+                    .any(|o| (o.x_m - seen[0].x_m).hypot(o.y_m - seen[0].y_m) >= cfg.min_travel_m);
+                seen.len() >= cfg.min_observations
+                    && (travelled || seen.len() as f64 >= cfg.min_seen_share * span)
+            })
             .collect();
     // Smoothed once to learn where the traffic drives, then again with that known (the
     // heading of vehicles that only stand).
@@ -285,5 +302,61 @@ mod tests {
         for t in &tracked.tracks {
             assert!((t.length_m - 4.6).abs() < 0.1 && (t.width_m - 1.9).abs() < 0.1);
         }
+    }
+
+    #[test]
+    fn a_vehicle_unseen_while_it_waits_stays_one_track_and_a_flickering_ghost_goes() {
+        let world = WorldFromRef {
+            m_per_px: 0.1,
+            center_ref_px: Vec2::new(960.0, 540.0),
+        };
+        let det = |f: u32, x_m: f64, y_m: f64| {
+            let p = world.ref_from_world(Vec2::new(x_m, y_m));
+            Detection {
+                frame: f,
+                x_ref_px: p.x,
+                y_ref_px: p.y,
+                axis_ref_rad: 0.0,
+                length_px: 45.0,
+                width_px: 18.0,
+                score: 0.9,
+                class: VehicleClass::Car,
+                truncated: false,
+                axis_aligned: false,
+            }
+        };
+        let mut dets = Vec::new();
+        for f in 0..(35.0 * FPS) as u32 {
+            let t = f as f64 / FPS;
+            // Arrives (seen), waits 25 s where the detector no longer sees it, leaves.
+            let x = if t < 3.0 {
+                -30.0 + 10.0 * t - 10.0 / 6.0 * t * t
+            } else if t < 28.0 {
+                -15.0
+            } else {
+                -15.0 + 5.0 * (t - 28.0).powi(2) / 2.0
+            };
+            if !(3.5..28.0).contains(&t) {
+                dets.push(det(f, x, -1.75));
+            }
+            // A ghost on the other side, seen one frame in five for 20 s.
+            if f % 5 == 0 && t < 20.0 {
+                dets.push(det(f, 20.0, 1.75));
+            }
+        }
+        let tracked = track_detections(
+            &dets,
+            &world,
+            FPS,
+            (35.0 * FPS) as u32,
+            &TrackingConfig::default(),
+        );
+        assert_eq!(tracked.tracks.len(), 1, "{:?}", tracked.tracks);
+        let pts: Vec<_> = tracked.points.iter().collect();
+        assert!(
+            pts.iter()
+                .any(|p| p.interpolated && (p.x_m + 15.0).abs() < 0.5)
+        );
+        assert!(pts.iter().all(|p| (p.y_m + 1.75).abs() < 0.5));
     }
 }
