@@ -87,6 +87,9 @@ pub fn run(
                 &provisional,
                 &truth.meta.scenario,
             );
+            site.validate("inferred from the tracks").context(
+                "the site could not be inferred from the tracks (too little traffic?); give --site",
+            )?;
             reframe(&mut tracked.points, &provisional, &site.world());
             (site, "inferred", tracked)
         }

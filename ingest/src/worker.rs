@@ -132,6 +132,8 @@ pub fn process(
                 .map(|s| s.to_string_lossy().to_string())
                 .unwrap_or_else(|| "site".into());
             let mut site = infer_site(&tracked.tracks, &tracked.points, &provisional, &name);
+            site.validate(&format!("inferred from {}", video.display()))
+                .context("the site could not be inferred from the tracks (too little traffic?); give a site file with --site")?;
             if let Some(k) = scale_from_lanes(&site) {
                 site.notes.push(format!(
                     "scale {m_per_px} m/px given; 3.5 m lanes would imply {k:.4} m/px"

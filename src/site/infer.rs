@@ -328,6 +328,9 @@ fn arms_around(center: Vec2, points: &[TrackPoint], notes: &mut Vec<String>) -> 
 
 /// Where the arms' centre lines meet (least squares), if they are not all parallel.
 fn lines_meet(arms: &[SiteArm], center: Vec2) -> Option<Vec2> {
+    if arms.len() < 2 {
+        return None;
+    }
     // Line k: n_k · (q - center) = offset_k.
     let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for a in arms {
@@ -448,4 +451,22 @@ pub fn reframe(points: &mut [TrackPoint], from: &WorldFromRef, to: &WorldFromRef
 pub fn scale_from_lanes(site: &SiteModel) -> Option<f64> {
     let mut w: Vec<f64> = site.arms.iter().map(|a| a.lane_width_m).collect();
     median(&mut w).map(|w| site.m_per_px * ASSUMED_LANE_WIDTH_M / w)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn no_traffic_gives_a_site_that_validation_refuses_and_nothing_panics() {
+        let world = WorldFromRef {
+            m_per_px: 0.1,
+            center_ref_px: Vec2::new(960.0, 540.0),
+        };
+        let site = infer_site(&[], &[], &world, "empty");
+        assert!(site.arms.is_empty());
+        let e = site.validate("inferred").unwrap_err().to_string();
+        assert!(e.contains("arms"), "{e}");
+        assert!(site.road_position(Vec2::new(1.0, 2.0)).is_none());
+    }
 }

@@ -260,17 +260,15 @@ impl SiteModel {
         self.arms.iter().find(|a| a.id == id.0)
     }
 
-    /// The arm whose direction is nearest to the direction of `p` from the centre.
-    pub fn nearest_arm(&self, p: Vec2) -> &SiteArm {
+    /// The arm whose direction is nearest to the direction of `p` from the centre
+    /// (`None` for a site without arms, which validation refuses).
+    pub fn nearest_arm(&self, p: Vec2) -> Option<&SiteArm> {
         let ang = p.y.atan2(p.x);
-        self.arms
-            .iter()
-            .min_by(|a, b| {
-                let da = wrap_angle(ang - a.heading_rad()).abs();
-                let db = wrap_angle(ang - b.heading_rad()).abs();
-                da.total_cmp(&db)
-            })
-            .expect("a site has arms")
+        self.arms.iter().min_by(|a, b| {
+            let da = wrap_angle(ang - a.heading_rad()).abs();
+            let db = wrap_angle(ang - b.heading_rad()).abs();
+            da.total_cmp(&db)
+        })
     }
 
     /// The road coordinates of world point `p` (m): on an arm past its stop line and
@@ -291,7 +289,7 @@ impl SiteModel {
         }
         // Inside the stop line of the arm it lies towards, and no farther out than the
         // corners of the box.
-        let a = self.nearest_arm(p);
+        let a = self.nearest_arm(p)?;
         let (r, d) = a.local(p);
         let corner = self
             .arms
