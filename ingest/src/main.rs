@@ -438,12 +438,7 @@ fn run(cli: Cli) -> Result<()> {
                 .filter(|(m, _)| only.is_empty() || only.contains(m))
                 .collect();
             let report = stabilize::bench::run(&truth, &configs)?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                print!("{}", stabilize::bench::format_table(&report));
-            }
-            Ok(())
+            print_report(json, &report, stabilize::bench::format_table)
         }
         Command::Bench {
             stage:
@@ -474,12 +469,7 @@ fn run(cli: Cli) -> Result<()> {
                 save_detections(&dir, &run)?;
             }
             let report = detect::bench::score(&t, &run, &opts.detector.name());
-            if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                print!("{}", detect::bench::format_table(&report));
-            }
-            Ok(())
+            print_report(json, &report, detect::bench::format_table)
         }
         Command::Bench {
             stage:
@@ -518,12 +508,7 @@ fn run(cli: Cli) -> Result<()> {
                     &world,
                 )?;
             }
-            if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                print!("{}", track::format_table(&report));
-            }
-            Ok(())
+            print_report(json, &report, track::format_table)
         }
         Command::Bench {
             stage:
@@ -563,12 +548,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 w.flush()?;
             }
-            if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                print!("{}", labels::format_table(&report));
-            }
-            Ok(())
+            print_report(json, &report, labels::format_table)
         }
         Command::Run {
             video,
@@ -686,12 +666,7 @@ fn run(cli: Cli) -> Result<()> {
                 .enable_all()
                 .build()?;
             let report = rt.block_on(eval::run(&truth, &db, &data_dir, recording))?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                print!("{}", eval::format_table(&report));
-            }
-            Ok(())
+            print_report(json, &report, eval::format_table)
         }
         Command::Bench {
             stage:
@@ -702,15 +677,11 @@ fn run(cli: Cli) -> Result<()> {
                 },
         } => {
             let report = urbanflow_ingest::pipeline_bench::run(&truth, detector.choice()?)?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                print!(
-                    "{}",
-                    urbanflow_ingest::pipeline_bench::format_table(&report)
-                );
-            }
-            Ok(())
+            print_report(
+                json,
+                &report,
+                urbanflow_ingest::pipeline_bench::format_table,
+            )
         }
         Command::Detect {
             video,
@@ -877,6 +848,20 @@ fn save_detections(dir: &std::path::Path, run: &detect::VideoDetections) -> Resu
         &run.detections,
     )?;
     write_images(dir, run)
+}
+
+/// Prints a report as pretty JSON or as its table.
+fn print_report<T: serde::Serialize>(
+    json: bool,
+    report: &T,
+    table: fn(&T) -> String,
+) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(report)?);
+    } else {
+        print!("{}", table(report));
+    }
+    Ok(())
 }
 
 /// A progress bar on a terminal; nothing otherwise (logs carry the news there).
