@@ -14,6 +14,7 @@
 
 pub mod dataset;
 pub mod detection;
+pub mod export;
 pub mod geometry;
 pub mod labels;
 pub mod rng;

@@ -142,6 +142,33 @@ id_newtype!(
     RecordingId(i64)
 );
 
+/// A track's id across the whole database, as the API names it: `recording × 10⁶ +
+/// track` (track 17 of recording 3 is 3000017), so it stays a plain, readable integer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct GlobalTrackId(pub i64);
+
+impl GlobalTrackId {
+    /// Track ids within a recording lie in `1..SPAN`.
+    pub const SPAN: i64 = 1_000_000;
+
+    pub fn new(recording: RecordingId, track: TrackId) -> GlobalTrackId {
+        GlobalTrackId(recording.0 * Self::SPAN + track.0)
+    }
+
+    /// The recording and the track within it; `None` for a number no track can have.
+    pub fn split(self) -> Option<(RecordingId, TrackId)> {
+        let (r, t) = (self.0.div_euclid(Self::SPAN), self.0.rem_euclid(Self::SPAN));
+        (r >= 1 && t >= 1).then_some((RecordingId(r), TrackId(t)))
+    }
+}
+
+impl fmt::Display for GlobalTrackId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
 impl SectionId {
     /// The intersection box.
     pub const INTERSECTION: SectionId = SectionId(0);
@@ -171,6 +198,16 @@ mod tests {
             serde_json::to_string(&Maneuver::TurningLeft).unwrap(),
             "\"TL\""
         );
+    }
+
+    #[test]
+    fn global_track_ids_split_back() {
+        let g = GlobalTrackId::new(RecordingId(3), TrackId(17));
+        assert_eq!(g.0, 3_000_017);
+        assert_eq!(g.split(), Some((RecordingId(3), TrackId(17))));
+        assert_eq!(GlobalTrackId(17).split(), None);
+        assert_eq!(GlobalTrackId(3_000_000).split(), None);
+        assert_eq!(GlobalTrackId(-5).split(), None);
     }
 
     #[test]

@@ -309,7 +309,7 @@ impl SiteModel {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     pub(crate) fn cross() -> SiteModel {

@@ -5,6 +5,7 @@
 //! synchronous NORMAL, foreign keys on, a busy timeout. The API opens the file read-only.
 
 pub mod jobs;
+mod query;
 mod read;
 mod write;
 
@@ -14,7 +15,8 @@ use sqlx::sqlite::{
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-pub use read::*;
+pub use query::*;
+pub use read::point_from_row;
 
 /// The migrations in `migrations/`, embedded in the binary.
 pub static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations");

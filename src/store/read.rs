@@ -79,52 +79,14 @@ impl Store {
         .fetch_optional(&self.pool)
         .await?
         .ok_or(StoreError::RecordingNotFound(id.0))?;
-        let config_text: String = row.try_get("config_json")?;
-        let meta = RecordingMeta {
-            site: row
-                .try_get::<Option<String>, _>("site")?
-                .unwrap_or_default(),
-            name: row.try_get("name")?,
-            video_path: row.try_get("video_path")?,
-            video_sha256: row.try_get("video_sha256")?,
-            fps: row.try_get("fps")?,
-            width_px: row.try_get::<i64, _>("width_px")? as u32,
-            height_px: row.try_get::<i64, _>("height_px")? as u32,
-            n_frames: row.try_get::<i64, _>("n_frames")? as u32,
-            m_per_px: row.try_get("m_per_px")?,
-            center_ref_px: [
-                row.try_get("center_x_ref_px")?,
-                row.try_get("center_y_ref_px")?,
-            ],
-            start_time_ms: row.try_get("start_time_ms")?,
-            tool_version: row.try_get("tool_version")?,
-            config: serde_json::from_str(&config_text).map_err(|e| {
-                StoreError::Invalid(format!("recording {}: config_json: {e}", id.0))
-            })?,
-        };
+        let meta = meta_from_row(&row, id)?;
 
         let tracks = sqlx::query("SELECT * FROM tracks WHERE recording_id = ? ORDER BY track_id")
             .bind(id.0)
             .fetch_all(&self.pool)
             .await?
             .iter()
-            .map(|r| {
-                Ok(Track {
-                    track_id: TrackId(r.try_get("track_id")?),
-                    class: parse_col(r, "class")?,
-                    length_m: r.try_get("length_m")?,
-                    width_m: r.try_get("width_m")?,
-                    first_frame: r.try_get::<i64, _>("first_frame")? as u32,
-                    last_frame: r.try_get::<i64, _>("last_frame")? as u32,
-                    maneuver: opt_parse_col(r, "maneuver")?,
-                    entry_section: r
-                        .try_get::<Option<i64>, _>("entry_section")?
-                        .map(|s| SectionId(s as u32)),
-                    exit_section: r
-                        .try_get::<Option<i64>, _>("exit_section")?
-                        .map(|s| SectionId(s as u32)),
-                })
-            })
+            .map(track_from_row)
             .collect::<Result<Vec<_>, sqlx::Error>>()?;
 
         let points = sqlx::query(
@@ -142,17 +104,7 @@ impl Store {
             .fetch_all(&self.pool)
             .await?
             .iter()
-            .map(|r| {
-                Ok(InteractionPair {
-                    kind: parse_col(r, "kind")?,
-                    track_a: TrackId(r.try_get("track_a")?),
-                    track_b: TrackId(r.try_get("track_b")?),
-                    conflict_x_m: r.try_get("conflict_x_m")?,
-                    conflict_y_m: r.try_get("conflict_y_m")?,
-                    first_through: TrackId(r.try_get("first_through")?),
-                    pet_s: r.try_get("pet_s")?,
-                })
-            })
+            .map(pair_from_row)
             .collect::<Result<Vec<_>, sqlx::Error>>()?;
 
         Ok(Recording {
@@ -162,6 +114,67 @@ impl Store {
             pairs,
         })
     }
+}
+
+/// A recording row (joined with its site's name as `site`) as metadata.
+pub(super) fn meta_from_row(
+    row: &sqlx::sqlite::SqliteRow,
+    id: RecordingId,
+) -> Result<RecordingMeta, StoreError> {
+    let config_text: String = row.try_get("config_json")?;
+    Ok(RecordingMeta {
+        site: row
+            .try_get::<Option<String>, _>("site")?
+            .unwrap_or_default(),
+        name: row.try_get("name")?,
+        video_path: row.try_get("video_path")?,
+        video_sha256: row.try_get("video_sha256")?,
+        fps: row.try_get("fps")?,
+        width_px: row.try_get::<i64, _>("width_px")? as u32,
+        height_px: row.try_get::<i64, _>("height_px")? as u32,
+        n_frames: row.try_get::<i64, _>("n_frames")? as u32,
+        m_per_px: row.try_get("m_per_px")?,
+        center_ref_px: [
+            row.try_get("center_x_ref_px")?,
+            row.try_get("center_y_ref_px")?,
+        ],
+        start_time_ms: row.try_get("start_time_ms")?,
+        tool_version: row.try_get("tool_version")?,
+        config: serde_json::from_str(&config_text)
+            .map_err(|e| StoreError::Invalid(format!("recording {}: config_json: {e}", id.0)))?,
+    })
+}
+
+/// One row of tracks as a track summary.
+pub(super) fn track_from_row(r: &sqlx::sqlite::SqliteRow) -> Result<Track, sqlx::Error> {
+    Ok(Track {
+        track_id: TrackId(r.try_get("track_id")?),
+        class: parse_col(r, "class")?,
+        length_m: r.try_get("length_m")?,
+        width_m: r.try_get("width_m")?,
+        first_frame: r.try_get::<i64, _>("first_frame")? as u32,
+        last_frame: r.try_get::<i64, _>("last_frame")? as u32,
+        maneuver: opt_parse_col(r, "maneuver")?,
+        entry_section: r
+            .try_get::<Option<i64>, _>("entry_section")?
+            .map(|s| SectionId(s as u32)),
+        exit_section: r
+            .try_get::<Option<i64>, _>("exit_section")?
+            .map(|s| SectionId(s as u32)),
+    })
+}
+
+/// One row of pairs as a pair.
+pub(super) fn pair_from_row(r: &sqlx::sqlite::SqliteRow) -> Result<InteractionPair, sqlx::Error> {
+    Ok(InteractionPair {
+        kind: parse_col(r, "kind")?,
+        track_a: TrackId(r.try_get("track_a")?),
+        track_b: TrackId(r.try_get("track_b")?),
+        conflict_x_m: r.try_get("conflict_x_m")?,
+        conflict_y_m: r.try_get("conflict_y_m")?,
+        first_through: TrackId(r.try_get("first_through")?),
+        pet_s: r.try_get("pet_s")?,
+    })
 }
 
 /// One row of track_points as a point.

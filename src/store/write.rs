@@ -18,6 +18,12 @@ impl Recording {
         if ids.len() != self.tracks.len() {
             return Err("duplicate track ids".into());
         }
+        if let Some(bad) = ids
+            .iter()
+            .find(|&&id| !(1..crate::types::GlobalTrackId::SPAN).contains(&id))
+        {
+            return Err(format!("track id {bad} outside 1..1000000"));
+        }
         let by_id: std::collections::BTreeMap<i64, &crate::dataset::Track> =
             self.tracks.iter().map(|t| (t.track_id.0, t)).collect();
         for w in self.points.windows(2) {

@@ -1,0 +1,325 @@
+//! The queries the API answers: a recording's summary and counts, tracks filtered and
+//! paged by key, one track and its points, every vehicle in one frame, pairs filtered and
+//! paged, and the rows of a recording streamed in frame order for the exports.
+//!
+//! Paging is by key (`after` = the last id of the previous page), never by offset, so a
+//! page costs the same wherever it starts. Every SQL text is static; optional filters bind
+//! NULL and read `(? IS NULL OR column = ?)`.
+
+use super::read::point_from_row;
+use super::{Store, StoreError};
+use crate::dataset::{InteractionPair, RecordingMeta, Track, TrackPoint};
+use crate::types::{Maneuver, PairKind, RecordingId, TrackId, VehicleClass};
+use futures_util::stream::{BoxStream, StreamExt};
+use serde::Serialize;
+use sqlx::Row;
+use std::collections::BTreeMap;
+
+/// The filters of a recording's track list; `None` = any.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TrackFilter {
+    pub maneuver: Option<Maneuver>,
+    /// Tracks with at least one point in this section (0 = the intersection box).
+    pub section: Option<u32>,
+    /// Tracks with at least one point in this lane (of `section` when given).
+    pub lane: Option<u32>,
+    pub class: Option<VehicleClass>,
+    /// Tracks present at or after this frame.
+    pub from_frame: Option<u32>,
+    /// Tracks present at or before this frame.
+    pub to_frame: Option<u32>,
+}
+
+/// The filters of the pair list; `None` = any.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PairFilter {
+    pub recording: Option<RecordingId>,
+    pub kind: Option<PairKind>,
+    /// Pairs whose first vehicle through the conflict point had this maneuver.
+    pub first_through: Option<Maneuver>,
+    pub max_pet_s: Option<f64>,
+}
+
+/// A pair as stored: its database id and recording.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StoredPair {
+    pub id: i64,
+    pub recording_id: RecordingId,
+    #[serde(flatten)]
+    pub pair: InteractionPair,
+}
+
+/// One vehicle in one frame: its track's summary and its state.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameVehicle {
+    pub track: Track,
+    pub point: TrackPoint,
+}
+
+/// A recording's metadata with its counts, without its points.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RecordingOverview {
+    pub id: RecordingId,
+    pub site_id: Option<i64>,
+    pub meta: RecordingMeta,
+    pub created_at: String,
+    pub n_tracks: u64,
+    pub n_points: u64,
+    /// Tracks per maneuver ("unknown" for tracks that do not cross the box).
+    pub maneuvers: BTreeMap<String, u64>,
+    pub classes: BTreeMap<String, u64>,
+    pub pairs: BTreeMap<String, u64>,
+}
+
+fn track_from_row(r: &sqlx::sqlite::SqliteRow) -> Result<Track, sqlx::Error> {
+    super::read::track_from_row(r)
+}
+
+fn pair_from_row(r: &sqlx::sqlite::SqliteRow) -> Result<StoredPair, sqlx::Error> {
+    Ok(StoredPair {
+        id: r.try_get("id")?,
+        recording_id: RecordingId(r.try_get("recording_id")?),
+        pair: super::read::pair_from_row(r)?,
+    })
+}
+
+async fn counts(
+    store: &Store,
+    sql: &'static str,
+    id: RecordingId,
+) -> Result<BTreeMap<String, u64>, StoreError> {
+    let rows = sqlx::query(sql).bind(id.0).fetch_all(&store.pool).await?;
+    rows.iter()
+        .map(|r| {
+            let key: Option<String> = r.try_get(0)?;
+            let n: i64 = r.try_get(1)?;
+            Ok((key.unwrap_or_else(|| "unknown".into()), n as u64))
+        })
+        .collect::<Result<_, sqlx::Error>>()
+        .map_err(StoreError::from)
+}
+
+impl Store {
+    /// A recording's metadata and counts; its points stay in the database.
+    pub async fn recording_overview(
+        &self,
+        id: RecordingId,
+    ) -> Result<RecordingOverview, StoreError> {
+        let row = sqlx::query(
+            "SELECT s.name AS site, r.* FROM recordings r LEFT JOIN sites s ON s.id = r.site_id WHERE r.id = ?",
+        )
+        .bind(id.0)
+        .fetch_optional(&self.pool)
+        .await?
+        .ok_or(StoreError::RecordingNotFound(id.0))?;
+        let meta = super::read::meta_from_row(&row, id)?;
+        let created_at: String = row.try_get("created_at")?;
+        let n_points: i64 =
+            sqlx::query_scalar("SELECT count(*) FROM track_points WHERE recording_id = ?")
+                .bind(id.0)
+                .fetch_one(&self.pool)
+                .await?;
+        let maneuvers = counts(
+            self,
+            "SELECT maneuver, count(*) FROM tracks WHERE recording_id = ? GROUP BY maneuver ORDER BY maneuver",
+            id,
+        )
+        .await?;
+        let classes = counts(
+            self,
+            "SELECT class, count(*) FROM tracks WHERE recording_id = ? GROUP BY class ORDER BY class",
+            id,
+        )
+        .await?;
+        let pairs = counts(
+            self,
+            "SELECT kind, count(*) FROM pairs WHERE recording_id = ? GROUP BY kind ORDER BY kind",
+            id,
+        )
+        .await?;
+        Ok(RecordingOverview {
+            id,
+            site_id: row.try_get("site_id")?,
+            meta,
+            created_at,
+            n_tracks: maneuvers.values().sum(),
+            n_points: n_points as u64,
+            maneuvers,
+            classes,
+            pairs,
+        })
+    }
+
+    /// Whether the recording exists.
+    pub async fn has_recording(&self, id: RecordingId) -> Result<bool, StoreError> {
+        let n: i64 = sqlx::query_scalar("SELECT count(*) FROM recordings WHERE id = ?")
+            .bind(id.0)
+            .fetch_one(&self.pool)
+            .await?;
+        Ok(n > 0)
+    }
+
+    /// Up to `limit` tracks of a recording matching `filter`, by track id, starting after
+    /// track `after`.
+    pub async fn tracks_page(
+        &self,
+        recording: RecordingId,
+        filter: &TrackFilter,
+        after: Option<TrackId>,
+        limit: u32,
+    ) -> Result<Vec<Track>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT t.* FROM tracks t \
+             WHERE t.recording_id = ?1 AND t.track_id > ?2 \
+             AND (?3 IS NULL OR t.maneuver = ?3) \
+             AND (?4 IS NULL OR t.class = ?4) \
+             AND (?5 IS NULL OR t.last_frame >= ?5) \
+             AND (?6 IS NULL OR t.first_frame <= ?6) \
+             AND ((?7 IS NULL AND ?8 IS NULL) OR EXISTS (SELECT 1 FROM track_points p \
+                  WHERE p.recording_id = t.recording_id AND p.track_id = t.track_id \
+                  AND (?7 IS NULL OR p.section_id = ?7) AND (?8 IS NULL OR p.lane_id = ?8))) \
+             ORDER BY t.track_id LIMIT ?9",
+        )
+        .bind(recording.0)
+        .bind(after.map_or(i64::MIN, |t| t.0))
+        .bind(filter.maneuver.map(|m| m.as_str()))
+        .bind(filter.class.map(|c| c.as_str()))
+        .bind(filter.from_frame.map(i64::from))
+        .bind(filter.to_frame.map(i64::from))
+        .bind(filter.section.map(i64::from))
+        .bind(filter.lane.map(i64::from))
+        .bind(i64::from(limit))
+        .fetch_all(&self.pool)
+        .await?;
+        Ok(rows
+            .iter()
+            .map(track_from_row)
+            .collect::<Result<_, sqlx::Error>>()?)
+    }
+
+    /// One track's summary, `None` when the recording has no such track.
+    pub async fn track(
+        &self,
+        recording: RecordingId,
+        track: TrackId,
+    ) -> Result<Option<Track>, StoreError> {
+        let row = sqlx::query("SELECT * FROM tracks WHERE recording_id = ? AND track_id = ?")
+            .bind(recording.0)
+            .bind(track.0)
+            .fetch_optional(&self.pool)
+            .await?;
+        Ok(row.as_ref().map(track_from_row).transpose()?)
+    }
+
+    /// A track's points in frame order, within `from..=to` when given.
+    pub async fn track_points(
+        &self,
+        recording: RecordingId,
+        track: TrackId,
+        from_frame: Option<u32>,
+        to_frame: Option<u32>,
+    ) -> Result<Vec<TrackPoint>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT * FROM track_points WHERE recording_id = ? AND track_id = ? \
+             AND frame >= ? AND frame <= ? ORDER BY frame",
+        )
+        .bind(recording.0)
+        .bind(track.0)
+        .bind(from_frame.map_or(0, i64::from))
+        .bind(to_frame.map_or(i64::MAX, i64::from))
+        .fetch_all(&self.pool)
+        .await?;
+        Ok(rows
+            .iter()
+            .map(point_from_row)
+            .collect::<Result<_, sqlx::Error>>()?)
+    }
+
+    /// Every vehicle present in one frame, by track id.
+    pub async fn frame_vehicles(
+        &self,
+        recording: RecordingId,
+        frame: u32,
+    ) -> Result<Vec<FrameVehicle>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT p.*, t.class, t.length_m, t.width_m, t.first_frame, t.last_frame, \
+             t.maneuver, t.entry_section, t.exit_section \
+             FROM track_points p JOIN tracks t \
+             ON t.recording_id = p.recording_id AND t.track_id = p.track_id \
+             WHERE p.recording_id = ? AND p.frame = ? ORDER BY p.track_id",
+        )
+        .bind(recording.0)
+        .bind(i64::from(frame))
+        .fetch_all(&self.pool)
+        .await?;
+        Ok(rows
+            .iter()
+            .map(|r| {
+                Ok(FrameVehicle {
+                    track: track_from_row(r)?,
+                    point: point_from_row(r)?,
+                })
+            })
+            .collect::<Result<_, sqlx::Error>>()?)
+    }
+
+    /// Up to `limit` pairs matching `filter`, by pair id, starting after pair `after`.
+    pub async fn pairs_page(
+        &self,
+        filter: &PairFilter,
+        after: Option<i64>,
+        limit: u32,
+    ) -> Result<Vec<StoredPair>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT p.* FROM pairs p \
+             WHERE p.id > ?1 \
+             AND (?2 IS NULL OR p.recording_id = ?2) \
+             AND (?3 IS NULL OR p.kind = ?3) \
+             AND (?4 IS NULL OR p.pet_s <= ?4) \
+             AND (?5 IS NULL OR EXISTS (SELECT 1 FROM tracks t \
+                  WHERE t.recording_id = p.recording_id AND t.track_id = p.first_through \
+                  AND t.maneuver = ?5)) \
+             ORDER BY p.id LIMIT ?6",
+        )
+        .bind(after.unwrap_or(i64::MIN))
+        .bind(filter.recording.map(|r| r.0))
+        .bind(filter.kind.map(|k| k.as_str()))
+        .bind(filter.max_pet_s)
+        .bind(filter.first_through.map(|m| m.as_str()))
+        .bind(i64::from(limit))
+        .fetch_all(&self.pool)
+        .await?;
+        Ok(rows
+            .iter()
+            .map(pair_from_row)
+            .collect::<Result<_, sqlx::Error>>()?)
+    }
+
+    /// One pair, `None` when there is none with this id.
+    pub async fn pair(&self, id: i64) -> Result<Option<StoredPair>, StoreError> {
+        let row = sqlx::query("SELECT * FROM pairs WHERE id = ?")
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?;
+        Ok(row.as_ref().map(pair_from_row).transpose()?)
+    }
+
+    /// Every track of a recording, by id.
+    pub async fn tracks_of(&self, recording: RecordingId) -> Result<Vec<Track>, StoreError> {
+        self.tracks_page(recording, &TrackFilter::default(), None, u32::MAX)
+            .await
+    }
+
+    /// A recording's points streamed in frame order (track order within a frame), for
+    /// exports that must not hold the recording in memory.
+    pub fn points_by_frame(
+        &self,
+        recording: RecordingId,
+    ) -> BoxStream<'_, Result<TrackPoint, StoreError>> {
+        sqlx::query("SELECT * FROM track_points WHERE recording_id = ? ORDER BY frame, track_id")
+            .bind(recording.0)
+            .fetch(&self.pool)
+            .map(|row| Ok(point_from_row(&row?)?))
+            .boxed()
+    }
+}
