@@ -4,7 +4,6 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::sync::Arc;
 use urbanflow::store::Store;
 use urbanflow_api::{AppState, app};
 
@@ -13,6 +12,9 @@ use urbanflow_api::{AppState, app};
 struct Cli {
     #[arg(long, default_value = "data/urbanflow.db")]
     db: PathBuf,
+    /// The ingest's data dir (background images and Parquet files for the exports).
+    #[arg(long, default_value = "data")]
+    data_dir: PathBuf,
     #[arg(long, default_value = "127.0.0.1:8080")]
     listen: SocketAddr,
 }
@@ -38,16 +40,15 @@ async fn run(cli: Cli) -> Result<()> {
     let listener = tokio::net::TcpListener::bind(cli.listen)
         .await
         .with_context(|| format!("binding {}", cli.listen))?;
-    tracing::info!(addr = %listener.local_addr()?, db = %cli.db.display(), "serving");
-    axum::serve(
-        listener,
-        app(AppState {
-            store: Arc::new(store),
-        }),
-    )
-    .with_graceful_shutdown(async {
-        let _ = tokio::signal::ctrl_c().await;
-    })
-    .await?;
+    let addr = listener.local_addr()?;
+    tracing::info!(%addr, db = %cli.db.display(), data_dir = %cli.data_dir.display(), "serving");
+    println!(
+        "UrbanFlow API on http://{addr}/api/v1/recordings (OpenAPI: http://{addr}/api/openapi.json)"
+    );
+    axum::serve(listener, app(AppState::new(store, cli.data_dir)))
+        .with_graceful_shutdown(async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
+        .await?;
     Ok(())
 }

@@ -441,6 +441,7 @@ pub async fn export<S: FileSink>(
     data_dir: &Path,
     sink: &mut S,
 ) -> Result<(), ExportError> {
+    check_files(recordings, format, data_dir)?;
     let global_ids = recordings.len() > 1;
     let mut contexts = Vec::with_capacity(recordings.len());
     for &id in recordings {
@@ -477,6 +478,38 @@ pub async fn export<S: FileSink>(
         }
     }
     sink.finish().await?;
+    Ok(())
+}
+
+/// The ingest's files (under `data_dir/recording=<id>/`) that `format` copies into the
+/// export.
+pub fn files_needed(format: ExportFormat) -> &'static [&'static str] {
+    match format {
+        ExportFormat::InD => &["background.png"],
+        ExportFormat::Parquet => &["tracks.parquet", "points.parquet", "pairs.parquet"],
+        ExportFormat::Ngsim | ExportFormat::HighD | ExportFormat::Csv => &[],
+    }
+}
+
+/// Checks, before anything is written, that every file the export copies is there: a
+/// streamed download cannot report a missing file once its first bytes are sent.
+pub fn check_files(
+    recordings: &[RecordingId],
+    format: ExportFormat,
+    data_dir: &Path,
+) -> Result<(), ExportError> {
+    for id in recordings {
+        let dir = data_dir.join(format!("recording={id}"));
+        for file in files_needed(format) {
+            if !dir.join(file).is_file() {
+                return Err(ExportError::MissingFile {
+                    recording: id.0,
+                    what: file.to_string(),
+                    dir,
+                });
+            }
+        }
+    }
     Ok(())
 }
 

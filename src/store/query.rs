@@ -71,6 +71,14 @@ pub struct RecordingOverview {
     pub pairs: BTreeMap<String, u64>,
 }
 
+/// What identifies a recording's content and its timing, read cheaply.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordingStamp {
+    pub created_at: String,
+    pub fps: f64,
+    pub n_frames: u32,
+}
+
 fn track_from_row(r: &sqlx::sqlite::SqliteRow) -> Result<Track, sqlx::Error> {
     super::read::track_from_row(r)
 }
@@ -148,6 +156,27 @@ impl Store {
             classes,
             pairs,
         })
+    }
+
+    /// When the recording was committed, and its timing; `None` when there is none.
+    /// Recordings never change once written, so the commit time stamps their content.
+    pub async fn recording_stamp(
+        &self,
+        id: RecordingId,
+    ) -> Result<Option<RecordingStamp>, StoreError> {
+        let row = sqlx::query("SELECT created_at, fps, n_frames FROM recordings WHERE id = ?")
+            .bind(id.0)
+            .fetch_optional(&self.pool)
+            .await?;
+        Ok(row
+            .map(|r| {
+                Ok::<_, sqlx::Error>(RecordingStamp {
+                    created_at: r.try_get("created_at")?,
+                    fps: r.try_get("fps")?,
+                    n_frames: r.try_get::<i64, _>("n_frames")? as u32,
+                })
+            })
+            .transpose()?)
     }
 
     /// Whether the recording exists.

@@ -1,20 +1,33 @@
-//! `GET /api/v1/recordings` and `GET /api/v1/recordings/{id}`.
+//! `GET /api/v1/recordings`, `/recordings/{id}`, `/recordings/{id}/tracks` and
+//! `/recordings/{id}/frames/{frame}`.
 
-use crate::AppState;
+use super::{TrackOut, next_link, split_page};
 use crate::error::ApiError;
+use crate::params::{Params, path_id};
+use crate::{AppState, tagged};
 use axum::extract::{Path, State};
+use axum::http::{HeaderMap, Uri};
+use axum::response::Response;
 use axum::routing::get;
 use axum::{Json, Router};
-use std::collections::BTreeMap;
-use urbanflow::types::RecordingId;
+use serde::Serialize;
+use urbanflow::dataset::TrackPoint;
+use urbanflow::store::TrackFilter;
+use urbanflow::types::{RecordingId, TrackId};
 
 pub fn router() -> Router<AppState> {
     Router::new()
         .route("/api/v1/recordings", get(list))
         .route("/api/v1/recordings/{id}", get(one))
+        .route("/api/v1/recordings/{id}/tracks", get(tracks))
+        .route("/api/v1/recordings/{id}/frames/{frame}", get(frame))
 }
 
-async fn list(State(state): State<AppState>) -> Result<Json<serde_json::Value>, ApiError> {
+async fn list(
+    State(state): State<AppState>,
+    uri: Uri,
+) -> Result<Json<serde_json::Value>, ApiError> {
+    Params::parse(uri.query())?.finish()?;
     let recordings = state.store.list_recordings().await?;
     Ok(Json(serde_json::json!({ "recordings": recordings })))
 }
@@ -22,37 +35,133 @@ async fn list(State(state): State<AppState>) -> Result<Json<serde_json::Value>, 
 async fn one(
     State(state): State<AppState>,
     Path(id): Path<String>,
-) -> Result<Json<serde_json::Value>, ApiError> {
-    let id: i64 = id.parse().map_err(|_| {
-        ApiError::BadRequest(format!("recording id must be an integer, got {id:?}"))
-    })?;
-    let rec = state.store.read_recording(RecordingId(id)).await?;
-    let mut maneuvers: BTreeMap<String, usize> = BTreeMap::new();
-    for t in &rec.tracks {
-        let key = t
-            .maneuver
-            .map(|m| m.as_str().to_string())
-            .unwrap_or_else(|| "unknown".into());
-        *maneuvers.entry(key).or_default() += 1;
+    headers: HeaderMap,
+    uri: Uri,
+) -> Result<Response, ApiError> {
+    let id = RecordingId(path_id("recording id", &id)?);
+    Params::parse(uri.query())?.finish()?;
+    let etag = state.recording_etag(id).await?;
+    if crate::not_modified(&headers, &etag) {
+        return Ok(tagged(&headers, etag, ()));
     }
-    let mut pairs: BTreeMap<&str, usize> = BTreeMap::new();
-    for p in &rec.pairs {
-        *pairs.entry(p.kind.as_str()).or_default() += 1;
-    }
-    let m = &rec.meta;
-    Ok(Json(serde_json::json!({
-        "id": id,
+    let o = state.store.recording_overview(id).await?;
+    let m = &o.meta;
+    let body = serde_json::json!({
+        "id": o.id,
         "site": m.site,
         "name": m.name,
+        "created_at": o.created_at,
         "fps": m.fps,
         "n_frames": m.n_frames,
-        "duration_s": m.n_frames as f64 / m.fps,
+        "duration_s": f64::from(m.n_frames) / m.fps,
         "width_px": m.width_px,
         "height_px": m.height_px,
         "m_per_px": m.m_per_px,
-        "n_tracks": rec.tracks.len(),
-        "maneuvers": maneuvers,
-        "pairs": pairs,
+        "center_ref_px": m.center_ref_px,
+        "start_time_ms": m.start_time_ms,
+        "n_tracks": o.n_tracks,
+        "n_points": o.n_points,
+        "maneuvers": o.maneuvers,
+        "classes": o.classes,
+        "pairs": o.pairs,
         "tool_version": m.tool_version,
-    })))
+        "config": m.config,
+    });
+    Ok(tagged(&headers, etag, Json(body)))
+}
+
+#[derive(Serialize)]
+struct TracksPage<'a> {
+    recording_id: RecordingId,
+    tracks: Vec<TrackOut<'a>>,
+    next: Option<String>,
+}
+
+async fn tracks(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+    uri: Uri,
+) -> Result<Response, ApiError> {
+    let id = RecordingId(path_id("recording id", &id)?);
+    let mut p = Params::parse(uri.query())?;
+    let filter = TrackFilter {
+        maneuver: p.choice("maneuver")?,
+        section: p.count("section")?,
+        lane: p.count("lane")?,
+        class: p.choice("class")?,
+        from_frame: p.count("from_frame")?,
+        to_frame: p.count("to_frame")?,
+    };
+    let limit = p.limit()?;
+    let after = p.get::<i64>("after", "a track id (the last id of the previous page)")?;
+    p.finish()?;
+    let etag = state.recording_etag(id).await?;
+    if crate::not_modified(&headers, &etag) {
+        return Ok(tagged(&headers, etag, ()));
+    }
+    let rows = state
+        .store
+        .tracks_page(id, &filter, after.map(TrackId), limit + 1)
+        .await?;
+    let (rows, more) = split_page(rows, limit);
+    let last = rows.last().map(|t| t.track_id.0).filter(|_| more);
+    let page = TracksPage {
+        recording_id: id,
+        tracks: rows.iter().map(|t| TrackOut::new(id, t)).collect(),
+        next: next_link(&uri, last),
+    };
+    Ok(tagged(&headers, etag, Json(page)))
+}
+
+#[derive(Serialize)]
+struct FrameVehicleOut<'a> {
+    #[serde(flatten)]
+    track: TrackOut<'a>,
+    state: &'a TrackPoint,
+}
+
+#[derive(Serialize)]
+struct FrameOut<'a> {
+    recording_id: RecordingId,
+    frame: u32,
+    time_s: f64,
+    vehicles: Vec<FrameVehicleOut<'a>>,
+}
+
+async fn frame(
+    State(state): State<AppState>,
+    Path((id, frame)): Path<(String, String)>,
+    headers: HeaderMap,
+    uri: Uri,
+) -> Result<Response, ApiError> {
+    let id = RecordingId(path_id("recording id", &id)?);
+    let frame = path_id("frame", &frame)?;
+    Params::parse(uri.query())?.finish()?;
+    let rec = state.recording(id).await?;
+    if frame >= i64::from(rec.n_frames) {
+        return Err(ApiError::NotFound(format!(
+            "recording {id} has frames 0 to {}, not {frame}",
+            rec.n_frames.saturating_sub(1)
+        )));
+    }
+    let etag = rec.etag;
+    if crate::not_modified(&headers, &etag) {
+        return Ok(tagged(&headers, etag, ()));
+    }
+    let frame = frame as u32;
+    let vehicles = state.store.frame_vehicles(id, frame).await?;
+    let out = FrameOut {
+        recording_id: id,
+        frame,
+        time_s: f64::from(frame) / rec.fps,
+        vehicles: vehicles
+            .iter()
+            .map(|v| FrameVehicleOut {
+                track: TrackOut::new(id, &v.track),
+                state: &v.point,
+            })
+            .collect(),
+    };
+    Ok(tagged(&headers, etag, Json(out)))
 }

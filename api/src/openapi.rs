@@ -1,0 +1,467 @@
+//! The OpenAPI 3.1 document (`GET /api/openapi.json`), built from [`OPERATIONS`], the one
+//! table of what the API serves: its paths, parameters and answers. A test walks the
+//! table against the router, so a route cannot exist undocumented or the reverse.
+
+use crate::AppState;
+use axum::routing::get;
+use axum::{Json, Router};
+use serde_json::{Value, json};
+use urbanflow::export::ExportFormat;
+use urbanflow::types::{Maneuver, PairKind, VehicleClass};
+
+pub fn router() -> Router<AppState> {
+    Router::new().route("/api/openapi.json", get(|| async { Json(document()) }))
+}
+
+/// Where a parameter goes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum In {
+    Path,
+    Query,
+}
+
+/// What values a parameter takes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Kind {
+    /// A non-negative integer.
+    Id,
+    /// 1 to the page cap.
+    Limit,
+    Number,
+    Bool,
+    Maneuver,
+    Class,
+    PairKind,
+    Format,
+    /// Comma-separated recording ids.
+    IdList,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct Param {
+    pub name: &'static str,
+    pub location: In,
+    pub kind: Kind,
+    pub doc: &'static str,
+}
+
+/// What a successful answer is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Answer {
+    /// JSON of this component schema.
+    Json(&'static str),
+    /// A download: one CSV or a zip, by format.
+    Download,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct Operation {
+    pub path: &'static str,
+    pub id: &'static str,
+    pub summary: &'static str,
+    pub params: &'static [Param],
+    pub answer: Answer,
+    /// Whether the answer carries an ETag (recordings never change once written).
+    pub etag: bool,
+}
+
+const fn path(name: &'static str, doc: &'static str) -> Param {
+    Param {
+        name,
+        location: In::Path,
+        kind: Kind::Id,
+        doc,
+    }
+}
+
+const fn query(name: &'static str, kind: Kind, doc: &'static str) -> Param {
+    Param {
+        name,
+        location: In::Query,
+        kind,
+        doc,
+    }
+}
+
+const RECORDING: Param = path("id", "Recording id.");
+const LIMIT: Param = query("limit", Kind::Limit, "Page size (default 100).");
+const FORMAT: Param = Param {
+    name: "format",
+    location: In::Path,
+    kind: Kind::Format,
+    doc: "ngsim and csv give one CSV; highd, ind and parquet a zip.",
+};
+
+/// Every GET operation of the API.
+pub const OPERATIONS: &[Operation] = &[
+    Operation {
+        path: "/api/v1/health",
+        id: "health",
+        summary: "Liveness, tool version and the database's schema version.",
+        params: &[],
+        answer: Answer::Json("Health"),
+        etag: false,
+    },
+    Operation {
+        path: "/api/v1/recordings",
+        id: "listRecordings",
+        summary: "Every recording with its counts.",
+        params: &[],
+        answer: Answer::Json("RecordingList"),
+        etag: false,
+    },
+    Operation {
+        path: "/api/v1/recordings/{id}",
+        id: "getRecording",
+        summary: "A recording: site, fps, frames, duration, scale, counts per maneuver, class and pair kind.",
+        params: &[RECORDING],
+        answer: Answer::Json("Recording"),
+        etag: true,
+    },
+    Operation {
+        path: "/api/v1/recordings/{id}/tracks",
+        id: "listTracks",
+        summary: "A recording's tracks, filtered, by track id, paged by key.",
+        params: &[
+            RECORDING,
+            query(
+                "maneuver",
+                Kind::Maneuver,
+                "Only tracks with this maneuver.",
+            ),
+            query(
+                "section",
+                Kind::Id,
+                "Only tracks with a point in this section (0 = the intersection box).",
+            ),
+            query(
+                "lane",
+                Kind::Id,
+                "Only tracks with a point in this lane (of `section` when given).",
+            ),
+            query("class", Kind::Class, "Only vehicles of this class."),
+            query(
+                "from_frame",
+                Kind::Id,
+                "Only tracks present at or after this frame.",
+            ),
+            query(
+                "to_frame",
+                Kind::Id,
+                "Only tracks present at or before this frame.",
+            ),
+            LIMIT,
+            query(
+                "after",
+                Kind::Id,
+                "The last track id of the previous page (see `next`).",
+            ),
+        ],
+        answer: Answer::Json("TrackPage"),
+        etag: true,
+    },
+    Operation {
+        path: "/api/v1/recordings/{id}/frames/{frame}",
+        id: "getFrame",
+        summary: "Every vehicle's state in one frame.",
+        params: &[RECORDING, path("frame", "Frame number from 0.")],
+        answer: Answer::Json("Frame"),
+        etag: true,
+    },
+    Operation {
+        path: "/api/v1/tracks/{id}",
+        id: "getTrack",
+        summary: "One track by its database-wide id (recording × 1000000 + track).",
+        params: &[
+            path("id", "Database-wide track id."),
+            query(
+                "points",
+                Kind::Bool,
+                "Include the smoothed points with road coordinates.",
+            ),
+            query("from_frame", Kind::Id, "First frame of the points."),
+            query("to_frame", Kind::Id, "Last frame of the points."),
+        ],
+        answer: Answer::Json("TrackDetail"),
+        etag: true,
+    },
+    Operation {
+        path: "/api/v1/pairs",
+        id: "listPairs",
+        summary: "Interacting pairs, filtered, by pair id, paged by key.",
+        params: &[
+            query("recording", Kind::Id, "Only pairs of this recording."),
+            query("kind", Kind::PairKind, "Only pairs of this kind."),
+            query(
+                "first_through",
+                Kind::Maneuver,
+                "Only pairs whose first vehicle through the conflict point had this maneuver.",
+            ),
+            query(
+                "max_pet_s",
+                Kind::Number,
+                "Only pairs with a post-encroachment time up to this, s.",
+            ),
+            LIMIT,
+            query(
+                "after",
+                Kind::Id,
+                "The last pair id of the previous page (see `next`).",
+            ),
+        ],
+        answer: Answer::Json("PairPage"),
+        etag: false,
+    },
+    Operation {
+        path: "/api/v1/pairs/{id}",
+        id: "getPair",
+        summary: "One pair with both vehicles' points over the frames they share.",
+        params: &[path("id", "Pair id.")],
+        answer: Answer::Json("PairDetail"),
+        etag: false,
+    },
+    Operation {
+        path: "/api/v1/recordings/{id}/export/{format}",
+        id: "exportRecording",
+        summary: "One recording in a benchmark format, streamed.",
+        params: &[RECORDING, FORMAT],
+        answer: Answer::Download,
+        etag: true,
+    },
+    Operation {
+        path: "/api/v1/export/{format}",
+        id: "exportDataset",
+        summary: "Several recordings (all by default) in one download, streamed; vehicle ids are database-wide.",
+        params: &[
+            FORMAT,
+            query(
+                "recordings",
+                Kind::IdList,
+                "Comma-separated recording ids (default: all).",
+            ),
+        ],
+        answer: Answer::Download,
+        etag: false,
+    },
+    Operation {
+        path: "/api/openapi.json",
+        id: "openapi",
+        summary: "This document.",
+        params: &[],
+        answer: Answer::Json("OpenApi"),
+        etag: false,
+    },
+];
+
+fn names<T: Copy>(all: &[T], text: fn(T) -> &'static str) -> Vec<&'static str> {
+    all.iter().map(|&v| text(v)).collect()
+}
+
+fn schema_of(kind: Kind) -> Value {
+    match kind {
+        Kind::Id => json!({"type": "integer", "minimum": 0}),
+        Kind::Limit => {
+            json!({"type": "integer", "minimum": 1, "maximum": crate::params::MAX_LIMIT, "default": crate::params::DEFAULT_LIMIT})
+        }
+        Kind::Number => json!({"type": "number", "minimum": 0}),
+        Kind::Bool => json!({"type": "boolean", "default": false}),
+        Kind::Maneuver => json!({"type": "string", "enum": names(Maneuver::ALL, Maneuver::as_str)}),
+        Kind::Class => {
+            json!({"type": "string", "enum": names(VehicleClass::ALL, VehicleClass::as_str)})
+        }
+        Kind::PairKind => json!({"type": "string", "enum": names(PairKind::ALL, PairKind::as_str)}),
+        Kind::Format => {
+            json!({"type": "string", "enum": names(&ExportFormat::ALL, ExportFormat::as_str)})
+        }
+        Kind::IdList => json!({"type": "string", "pattern": "^[0-9]+(,[0-9]+)*$"}),
+    }
+}
+
+fn error_response(what: &str) -> Value {
+    json!({"description": what, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Error"}}}})
+}
+
+fn operation(op: &Operation) -> Value {
+    let params: Vec<Value> = op
+        .params
+        .iter()
+        .map(|p| {
+            json!({
+                "name": p.name,
+                "in": match p.location { In::Path => "path", In::Query => "query" },
+                "required": p.location == In::Path,
+                "description": p.doc,
+                "schema": schema_of(p.kind),
+            })
+        })
+        .collect();
+    let ok = match op.answer {
+        Answer::Json(schema) => json!({
+            "description": "OK",
+            "content": {"application/json": {"schema": {"$ref": format!("#/components/schemas/{schema}")}}},
+        }),
+        Answer::Download => json!({
+            "description": "The export, streamed (Content-Disposition names the file).",
+            "content": {
+                "text/csv": {"schema": {"type": "string"}},
+                "application/zip": {"schema": {"type": "string", "contentMediaType": "application/zip"}},
+            },
+        }),
+    };
+    let mut responses = json!({
+        "200": ok,
+        "400": error_response("A bad parameter (the message names it)."),
+        "404": error_response("No such recording, track, pair, frame or endpoint."),
+        "408": error_response("The request took too long."),
+        "500": error_response("An internal error (details are logged, not sent)."),
+    });
+    if op.etag {
+        responses["200"]["headers"] = json!({"ETag": {"schema": {"type": "string"}, "description": "Send back in If-None-Match for a 304."}});
+        responses["304"] =
+            json!({"description": "Not modified (the If-None-Match ETag is current)."});
+    }
+    json!({
+        "operationId": op.id,
+        "summary": op.summary,
+        "parameters": params,
+        "responses": responses,
+    })
+}
+
+fn object(props: Value, required: &[&str]) -> Value {
+    json!({"type": "object", "properties": props, "required": required})
+}
+
+fn components() -> Value {
+    let int = json!({"type": "integer"});
+    let num = json!({"type": "number"});
+    let string = json!({"type": "string"});
+    let nullable_int = json!({"type": ["integer", "null"]});
+    let maneuver = json!({"type": ["string", "null"], "enum": names(Maneuver::ALL, Maneuver::as_str).into_iter().map(Value::from).chain([Value::Null]).collect::<Vec<_>>()});
+    let counts = json!({"type": "object", "additionalProperties": {"type": "integer"}});
+    let next = json!({"type": ["string", "null"], "description": "The next page's URL; null on the last page."});
+    let track = object(
+        json!({
+            "id": {"type": "integer", "description": "Database-wide id: recording × 1000000 + track_id."},
+            "recording_id": int, "track_id": int,
+            "class": schema_of(Kind::Class),
+            "length_m": num, "width_m": num, "first_frame": int, "last_frame": int,
+            "maneuver": maneuver,
+            "entry_section": nullable_int, "exit_section": nullable_int,
+        }),
+        &[
+            "id",
+            "recording_id",
+            "track_id",
+            "class",
+            "length_m",
+            "width_m",
+            "first_frame",
+            "last_frame",
+        ],
+    );
+    let road = json!({"type": ["object", "null"], "properties": {
+        "section_id": int, "lane_id": int,
+        "s_m": {"type": "number", "description": "Along the section's reference line from the stop line, m."},
+        "d_m": {"type": "number", "description": "Across it, m, positive to the left."},
+    }});
+    let point = object(
+        json!({
+            "track_id": int, "frame": int,
+            "x_m": {"type": "number", "description": "World frame: origin at the intersection centre, +x right, +y up in the reference image, m."},
+            "y_m": num, "vx_mps": num, "vy_mps": num, "ax_mps2": num, "ay_mps2": num,
+            "heading_rad": {"type": "number", "description": "Counter-clockwise from +x."},
+            "road": road,
+            "interpolated": {"type": "boolean"},
+        }),
+        &[
+            "track_id",
+            "frame",
+            "x_m",
+            "y_m",
+            "vx_mps",
+            "vy_mps",
+            "heading_rad",
+            "interpolated",
+        ],
+    );
+    let pair = object(
+        json!({
+            "id": int, "recording_id": int,
+            "kind": schema_of(Kind::PairKind),
+            "track_a": int, "track_b": int, "first_through": int,
+            "vehicle_a": int, "vehicle_b": int, "first_through_vehicle": int,
+            "conflict_x_m": num, "conflict_y_m": num,
+            "pet_s": {"type": "number", "description": "Post-encroachment time, s."},
+        }),
+        &[
+            "id",
+            "recording_id",
+            "kind",
+            "track_a",
+            "track_b",
+            "first_through",
+            "pet_s",
+        ],
+    );
+    let with_points = json!({"allOf": [{"$ref": "#/components/schemas/Track"}, object(json!({"points": {"type": "array", "items": {"$ref": "#/components/schemas/TrackPoint"}}}), &["points"])]});
+    let summary = object(
+        json!({"id": int, "site": string, "name": string, "fps": num, "n_frames": int, "duration_s": num, "n_tracks": int, "n_pairs": int, "created_at": string}),
+        &[
+            "id",
+            "site",
+            "name",
+            "fps",
+            "n_frames",
+            "duration_s",
+            "n_tracks",
+            "n_pairs",
+        ],
+    );
+    json!({"schemas": {
+        "Error": object(json!({"error": object(json!({"code": string, "message": string}), &["code", "message"])}), &["error"]),
+        "Health": object(json!({"status": string, "version": string, "schema_version": int}), &["status", "version", "schema_version"]),
+        "RecordingSummary": summary,
+        "RecordingList": object(json!({"recordings": {"type": "array", "items": {"$ref": "#/components/schemas/RecordingSummary"}}}), &["recordings"]),
+        "Recording": object(json!({
+            "id": int, "site": string, "name": string, "created_at": string,
+            "fps": num, "n_frames": int, "duration_s": num, "width_px": int, "height_px": int,
+            "m_per_px": num, "center_ref_px": {"type": "array", "items": num},
+            "start_time_ms": nullable_int, "n_tracks": int, "n_points": int,
+            "maneuvers": counts, "classes": counts, "pairs": counts,
+            "tool_version": string, "config": {"type": "object"},
+        }), &["id", "site", "fps", "n_frames", "duration_s", "m_per_px", "maneuvers", "pairs"]),
+        "Track": track,
+        "TrackPoint": point,
+        "TrackDetail": {"oneOf": [{"$ref": "#/components/schemas/Track"}, {"$ref": "#/components/schemas/TrackWithPoints"}]},
+        "TrackWithPoints": with_points,
+        "TrackPage": object(json!({"recording_id": int, "tracks": {"type": "array", "items": {"$ref": "#/components/schemas/Track"}}, "next": next}), &["recording_id", "tracks", "next"]),
+        "Frame": object(json!({"recording_id": int, "frame": int, "time_s": num, "vehicles": {"type": "array", "items": {"allOf": [{"$ref": "#/components/schemas/Track"}, object(json!({"state": {"$ref": "#/components/schemas/TrackPoint"}}), &["state"])]}}}), &["recording_id", "frame", "time_s", "vehicles"]),
+        "Pair": pair,
+        "PairPage": object(json!({"pairs": {"type": "array", "items": {"$ref": "#/components/schemas/Pair"}}, "next": next}), &["pairs", "next"]),
+        "PairDetail": {"allOf": [{"$ref": "#/components/schemas/Pair"}, object(json!({
+            "window": object(json!({"from_frame": int, "to_frame": int}), &["from_frame", "to_frame"]),
+            "vehicles": {"type": "array", "minItems": 2, "maxItems": 2, "items": {"$ref": "#/components/schemas/TrackWithPoints"}},
+        }), &["window", "vehicles"])]},
+        "OpenApi": {"type": "object"},
+    }})
+}
+
+/// The whole document.
+pub fn document() -> Value {
+    let mut paths = serde_json::Map::new();
+    for op in OPERATIONS {
+        paths.insert(op.path.to_string(), json!({"get": operation(op)}));
+    }
+    json!({
+        "openapi": "3.1.0",
+        "info": {
+            "title": "UrbanFlow API",
+            "version": urbanflow::VERSION,
+            "description": "Trajectories of vehicles at urban intersections from drone videos: recordings, tracks with road coordinates, maneuvers, interacting pairs, and exports in NGSIM, highD, inD, Parquet and CSV.",
+            "license": {"name": "Apache-2.0", "identifier": "Apache-2.0"},
+        },
+        "paths": paths,
+        "components": components(),
+    })
+}

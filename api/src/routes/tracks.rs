@@ -1,0 +1,60 @@
+//! `GET /api/v1/tracks/{id}`: one track by its database-wide id, with `?points=true` its
+//! smoothed points (road coordinates included), optionally within a frame range.
+
+use super::{TrackOut, TrackWithPoints};
+use crate::error::ApiError;
+use crate::params::{Params, path_id};
+use crate::{AppState, tagged};
+use axum::extract::{Path, State};
+use axum::http::{HeaderMap, Uri};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::{Json, Router};
+use urbanflow::types::GlobalTrackId;
+
+pub fn router() -> Router<AppState> {
+    Router::new().route("/api/v1/tracks/{id}", get(track))
+}
+
+async fn track(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+    uri: Uri,
+) -> Result<Response, ApiError> {
+    let raw = path_id("track id", &id)?;
+    let (rec, tid) = GlobalTrackId(raw).split().ok_or_else(|| {
+        ApiError::NotFound(format!(
+            "track {raw} not found (track ids are recording × {} + track)",
+            GlobalTrackId::SPAN
+        ))
+    })?;
+    let mut p = Params::parse(uri.query())?;
+    let with_points = p.flag("points")?;
+    let from = p.count("from_frame")?;
+    let to = p.count("to_frame")?;
+    p.finish()?;
+    let etag = state
+        .recording_etag(rec)
+        .await
+        .map_err(|_| ApiError::NotFound(format!("track {raw} not found")))?;
+    if crate::not_modified(&headers, &etag) {
+        return Ok(tagged(&headers, etag, ()));
+    }
+    let track = state
+        .store
+        .track(rec, tid)
+        .await?
+        .ok_or_else(|| ApiError::NotFound(format!("track {raw} not found")))?;
+    let body = if with_points {
+        let points = state.store.track_points(rec, tid, from, to).await?;
+        Json(TrackWithPoints {
+            track: TrackOut::new(rec, &track),
+            points: &points,
+        })
+        .into_response()
+    } else {
+        Json(TrackOut::new(rec, &track)).into_response()
+    };
+    Ok(tagged(&headers, etag, body))
+}
