@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
 # Installs what UrbanFlow needs on a fresh Debian 12 machine, idempotently, from the
 # package registries only: Debian's OpenCV, clang and FFmpeg libraries; the ONNX Runtime
-# shared library out of the PyPI wheel into .cache/onnxruntime/; then builds the
-# workspace. Safe to run again: each step is skipped when already done.
+# shared library out of the PyPI wheel into .cache/onnxruntime/; the OpenAPI validator
+# into .cache/venv/; then builds the workspace. Safe to run again: each step is skipped
+# when already done.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 ORT_VERSION=1.31.1
 ORT_DIR=.cache/onnxruntime
-APT_PACKAGES=(libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config python3-pip unzip)
+APT_PACKAGES=(libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config python3-pip python3-venv unzip)
 
 log() { printf '[setup] %s\n' "$*" >&2; }
 
@@ -37,6 +38,16 @@ if [ ! -f "$ORT_DIR/libonnxruntime.so.$ORT_VERSION" ]; then
   ln -sf "libonnxruntime.so.$ORT_VERSION" "$ORT_DIR/libonnxruntime.so"
 else
   log "ONNX Runtime $ORT_VERSION present in $ORT_DIR"
+fi
+
+# Python tools the tests use: the OpenAPI validator (checks api/openapi.rs's document).
+VENV=.cache/venv
+if [ ! -x "$VENV/bin/openapi-spec-validator" ]; then
+  log "installing openapi-spec-validator into $VENV"
+  python3 -m venv "$VENV"
+  "$VENV/bin/pip" install --quiet --disable-pip-version-check "openapi-spec-validator==0.7.*"
+else
+  log "openapi-spec-validator present in $VENV"
 fi
 
 log "building the workspace (dev profile, dependencies optimised)"

@@ -6,6 +6,7 @@
 //! - [`detection`]: oriented vehicle boxes in reference-frame pixels, as detectors report them.
 //! - [`site`]: the site model (arms, lanes, stop lines) and road coordinates.
 //! - [`labels`]: maneuvers and interacting pairs (conflict point, first through, PET).
+//! - [`oracle`]: the truth of a synthetic recording as a stored recording (benchmarks).
 //! - [`rng`]: the deterministic generator behind every synthetic world.
 //! - [`tracking`]: detections to smoothed tracks, and their evaluation.
 //! - [`truth`]: the ground-truth folder format that synthetic recordings carry.
@@ -17,6 +18,7 @@ pub mod detection;
 pub mod export;
 pub mod geometry;
 pub mod labels;
+pub mod oracle;
 pub mod rng;
 pub mod site;
 pub mod store;

@@ -104,3 +104,107 @@ fn truth_summary_reports_a_bad_folder_clearly() {
     ]));
     assert!(err.contains("meta.json"), "{err}");
 }
+
+/// A database with one short recording: two cars side by side for 25 frames.
+fn database_with_a_recording(dir: &std::path::Path) -> std::path::PathBuf {
+    use urbanflow::dataset::*;
+    use urbanflow::types::*;
+    let db = dir.join("u.db");
+    let track = |id| Track {
+        track_id: TrackId(id),
+        class: VehicleClass::Car,
+        length_m: 4.0,
+        width_m: 2.0,
+        first_frame: 0,
+        last_frame: 24,
+        maneuver: Some(Maneuver::GoingStraight),
+        entry_section: Some(SectionId(1)),
+        exit_section: Some(SectionId(3)),
+    };
+    let mut points = Vec::new();
+    for id in [1, 2] {
+        for f in 0..25 {
+            points.push(TrackPoint {
+                track_id: TrackId(id),
+                frame: f,
+                x_m: f64::from(f) * 0.4,
+                y_m: 3.5 * id as f64,
+                vx_mps: 10.0,
+                vy_mps: 0.0,
+                ax_mps2: 0.0,
+                ay_mps2: 0.0,
+                heading_rad: 0.0,
+                road: None,
+                interpolated: false,
+            });
+        }
+    }
+    let rec = Recording {
+        meta: RecordingMeta {
+            site: "cli".into(),
+            name: "cli".into(),
+            video_path: "/v.mp4".into(),
+            video_sha256: "ab".into(),
+            fps: 25.0,
+            width_px: 640,
+            height_px: 480,
+            n_frames: 25,
+            m_per_px: 0.1,
+            center_ref_px: [320.0, 240.0],
+            start_time_ms: None,
+            tool_version: "test".into(),
+            config: serde_json::json!({}),
+        },
+        tracks: vec![track(1), track(2)],
+        points,
+        pairs: vec![],
+    };
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    rt.block_on(async {
+        let store = urbanflow::store::Store::open(&db).await.unwrap();
+        store.write_recording(&rec).await.unwrap();
+        store.close().await;
+    });
+    db
+}
+
+#[test]
+fn export_writes_the_format_files_or_says_what_is_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = database_with_a_recording(dir.path());
+    let out = dir.path().join("highd");
+    let export = |format: &str, out: &std::path::Path, extra: &[&str]| {
+        let mut args: Vec<std::ffi::OsString> = vec![
+            "export".into(),
+            "--format".into(),
+            format.into(),
+            "--db".into(),
+            db.clone().into(),
+            "--data-dir".into(),
+            dir.path().join("data").into(),
+            "--out".into(),
+            out.into(),
+        ];
+        args.extend(extra.iter().map(Into::into));
+        urbanflow(args)
+    };
+    let stdout = String::from_utf8(succeeds(export("highd", &out, &[]))).unwrap();
+    assert!(stdout.contains("01_tracks.csv"), "{stdout}");
+    let tracks = std::fs::read_to_string(out.join("01_tracks.csv")).unwrap();
+    assert_eq!(tracks.lines().count(), 1 + 50);
+    assert!(out.join("01_tracksMeta.csv").is_file());
+    assert!(out.join("01_recordingMeta.csv").is_file());
+
+    let ngsim = dir.path().join("ngsim");
+    succeeds(export("ngsim", &ngsim, &["--recording", "1"]));
+    let rows = std::fs::read_to_string(ngsim.join("ngsim.csv")).unwrap();
+    // 25 frames at 25 fps are 10 frames at 10 Hz, for 2 cars.
+    assert_eq!(rows.lines().count(), 1 + 20);
+
+    let err = fails(export("ind", &dir.path().join("ind"), &[]));
+    assert!(err.contains("background.png"), "{err}");
+    let err = fails(export("xls", &dir.path().join("x"), &[]));
+    assert!(err.contains("ngsim") && err.contains("parquet"), "{err}");
+    let err = fails(export("csv", &dir.path().join("x"), &["--recording", "9"]));
+    assert!(err.contains("recording 9 not found"), "{err}");
+}

@@ -815,3 +815,30 @@ async fn the_openapi_document_is_consistent() {
         assert!(op["responses"]["200"].is_object() && op["responses"]["400"].is_object());
     }
 }
+
+/// The document passes an independent OpenAPI 3.1 validator (openapi-spec-validator from
+/// PyPI, which `scripts/setup.sh` installs into `.cache/venv`).
+#[tokio::test]
+async fn the_openapi_document_validates() {
+    let f = fixture().await;
+    let doc = get(&f.state, "/api/openapi.json").await;
+    let file = f._dir.path().join("openapi.json");
+    std::fs::write(&file, &doc.bytes).unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let validator = root.join(".cache/venv/bin/openapi-spec-validator");
+    assert!(
+        validator.is_file(),
+        "{} is missing: run scripts/setup.sh",
+        validator.display()
+    );
+    let out = std::process::Command::new(&validator)
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

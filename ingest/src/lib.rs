@@ -2,6 +2,7 @@
 //! only crate that links OpenCV and ONNX Runtime.
 //!
 //! - [`synth`]: the synthetic drone world with exact ground truth.
+//! - [`synth_db`]: databases of synthetic recordings from their truth alone (serving benchmarks).
 //! - [`video`]: decoding video files, with clear errors for bad ones.
 //! - [`stabilize`]: every frame registered to the reference frame.
 //! - [`detect`]: vehicles as oriented boxes, classical (background) or ONNX models.
@@ -25,6 +26,7 @@ pub mod parquet;
 pub mod pipeline_bench;
 pub mod stabilize;
 pub mod synth;
+pub mod synth_db;
 pub mod track;
 pub mod video;
 pub mod worker;

@@ -36,7 +36,29 @@ enum Command {
         /// No brightness drift and no sensor noise.
         #[arg(long)]
         clean: bool,
+        /// Only the truth, the site file and the images of frame 0: no video.
+        #[arg(long)]
+        truth_only: bool,
         /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// A database of synthetic recordings stored from their truth, no video (for the
+    /// API and export benchmarks): seeds first-seed.. of a scenario, each `seconds` long.
+    SynthDb {
+        #[arg(long, default_value = "four_way")]
+        scenario: String,
+        #[arg(long, default_value_t = 1)]
+        first_seed: u64,
+        #[arg(long, default_value_t = 10)]
+        recordings: u32,
+        #[arg(long, default_value_t = 300.0)]
+        seconds: f64,
+        #[arg(long)]
+        db: PathBuf,
+        /// Where the background images and Parquet files go.
+        #[arg(long)]
+        data_dir: PathBuf,
         #[arg(long)]
         json: bool,
     },
@@ -334,6 +356,7 @@ fn run(cli: Cli) -> Result<()> {
             out,
             codec,
             clean,
+            truth_only,
             json,
         } => {
             let scenario = Scenario::by_name(&scenario)?;
@@ -344,6 +367,7 @@ fn run(cli: Cli) -> Result<()> {
                 out_dir: out.clone(),
                 codec,
                 clean,
+                truth_only,
             };
             tracing::info!(scenario = %cfg.scenario, seed, seconds, out = %out.display(), "synthesizing");
             let bar = progress_bar("rendering");
@@ -731,6 +755,46 @@ fn run(cli: Cli) -> Result<()> {
                 out.display()
             );
             Ok(())
+        }
+        Command::SynthDb {
+            scenario,
+            first_seed,
+            recordings,
+            seconds,
+            db,
+            data_dir,
+            json,
+        } => {
+            let opts = urbanflow_ingest::synth_db::SynthDbOptions {
+                scenario,
+                first_seed,
+                recordings,
+                seconds,
+                db,
+                data_dir,
+            };
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()?;
+            let bar = progress_bar_of("recordings", "recordings");
+            let report = rt.block_on(urbanflow_ingest::synth_db::build(
+                &opts,
+                &mut |done, total| {
+                    if let Some(b) = &bar {
+                        b.set_length(total);
+                        b.set_position(done);
+                    }
+                },
+            ))?;
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            print_report(json, &report, |r| {
+                format!(
+                    "added {} recordings ({} already there), {} points; {} points in the database; {:.1} s\n",
+                    r.added, r.skipped, r.points, r.points_in_db, r.seconds
+                )
+            })
         }
         Command::Doctor => {
             println!("opencv: {}", opencv::core::get_version_string()?);

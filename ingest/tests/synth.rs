@@ -19,6 +19,7 @@ fn config(scenario: &str, seed: u64, seconds: f64, out: &Path) -> SynthConfig {
         out_dir: out.to_path_buf(),
         codec: Codec::Mp4v,
         clean: false,
+        truth_only: false,
     }
 }
 

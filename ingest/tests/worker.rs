@@ -86,6 +86,41 @@ async fn a_video_lands_whole_in_the_database_and_only_once() {
     }
     assert_eq!(read("tracks.parquet").height(), rec.tracks.len());
     assert_eq!(read("pairs.parquet").height(), rec.pairs.len());
+    // The inD export of what was stored: the ingest's background, and every centre
+    // inside that image once turned back into pixels as inD's visualiser does.
+    let export_dir = dir.path().join("ind");
+    {
+        let store = Store::open_read_only(&db).await.unwrap();
+        let mut sink = urbanflow::export::DirSink::new(&export_dir).unwrap();
+        urbanflow::export::export(
+            &store,
+            &[urbanflow::types::RecordingId(1)],
+            urbanflow::export::ExportFormat::InD,
+            &data,
+            &mut sink,
+        )
+        .await
+        .unwrap();
+        store.close().await;
+    }
+    assert_eq!(
+        std::fs::read(export_dir.join("01_background.png")).unwrap(),
+        std::fs::read(data.join("recording=1/background.png")).unwrap()
+    );
+    let mut reader = csv::Reader::from_path(export_dir.join("01_tracks.csv")).unwrap();
+    let (mut n, scale) = (0, rec.meta.m_per_px);
+    for row in reader.records() {
+        let row = row.unwrap();
+        let (x, y): (f64, f64) = (row[4].parse().unwrap(), row[5].parse().unwrap());
+        let (px, py) = (x / scale, -y / scale);
+        assert!(
+            (-50.0..rec.meta.width_px as f64 + 50.0).contains(&px)
+                && (-50.0..rec.meta.height_px as f64 + 50.0).contains(&py),
+            "centre ({x}, {y}) m is pixel ({px}, {py})"
+        );
+        n += 1;
+    }
+    assert_eq!(n, rec.points.len());
     // Every stage's figures for the stored recording, against the truth.
     let out = Command::new(env!("CARGO_BIN_EXE_urbanflow-ingest"))
         .args(["eval", "--json", "--recording", "1", "--truth"])

@@ -1,11 +1,13 @@
-//! `urbanflow`: offline dataset tools (database maintenance, ground-truth inspection;
-//! export, import, train and evaluate arrive with their stages).
+//! `urbanflow`: offline dataset tools (database maintenance, ground-truth inspection,
+//! exports to the benchmark formats; train and evaluate arrive with their stages).
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
+use urbanflow::export::{DirSink, export};
 use urbanflow::store::{Store, schema_version_known};
 use urbanflow::truth::Truth;
+use urbanflow::types::RecordingId;
 
 #[derive(Parser)]
 #[command(name = "urbanflow", version, about = "UrbanFlow offline dataset tools")]
@@ -20,6 +22,23 @@ enum Command {
     Db {
         #[command(subcommand)]
         command: DbCommand,
+    },
+    /// Write recordings in a benchmark format (the files the API's downloads hold).
+    Export {
+        /// ngsim, highd, ind, parquet or csv.
+        #[arg(long)]
+        format: urbanflow::export::ExportFormat,
+        /// Recording ids (repeat or comma-separate); all recordings when omitted.
+        #[arg(long, value_delimiter = ',')]
+        recording: Vec<i64>,
+        #[arg(long, default_value = "data/urbanflow.db")]
+        db: PathBuf,
+        /// The ingest's data dir (background images and Parquet files).
+        #[arg(long, default_value = "data")]
+        data_dir: PathBuf,
+        /// Folder the files are written into (created when missing).
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Ground-truth folders of synthetic recordings.
     Truth {
@@ -103,6 +122,40 @@ fn run(cli: Cli) -> Result<()> {
                     }
                 }
             }
+            anyhow::Ok(())
+        }),
+        Command::Export {
+            format,
+            recording,
+            db,
+            data_dir,
+            out,
+        } => async_io::block_on(async {
+            let store = Store::open_read_only(&db).await?;
+            let ids: Vec<RecordingId> = if recording.is_empty() {
+                store
+                    .list_recordings()
+                    .await?
+                    .into_iter()
+                    .map(|r| r.id)
+                    .collect()
+            } else {
+                recording.into_iter().map(RecordingId).collect()
+            };
+            let mut sink = DirSink::new(&out)
+                .with_context(|| format!("creating the output folder {}", out.display()))?;
+            let started = std::time::Instant::now();
+            export(&store, &ids, format, &data_dir, &mut sink).await?;
+            for path in &sink.written {
+                let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+                println!("{:>12} bytes  {}", bytes, path.display());
+            }
+            eprintln!(
+                "exported {} recording(s) as {format} in {:.2} s",
+                ids.len(),
+                started.elapsed().as_secs_f64()
+            );
+            store.close().await;
             anyhow::Ok(())
         }),
         Command::Truth {

@@ -179,6 +179,14 @@ impl Store {
             .transpose()?)
     }
 
+    /// Trajectory points in the whole database.
+    pub async fn count_points(&self) -> Result<u64, StoreError> {
+        let n: i64 = sqlx::query_scalar("SELECT count(*) FROM track_points")
+            .fetch_one(&self.pool)
+            .await?;
+        Ok(n as u64)
+    }
+
     /// Whether the recording exists.
     pub async fn has_recording(&self, id: RecordingId) -> Result<bool, StoreError> {
         let n: i64 = sqlx::query_scalar("SELECT count(*) FROM recordings WHERE id = ?")

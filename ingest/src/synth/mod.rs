@@ -60,6 +60,9 @@ pub struct SynthConfig {
     pub codec: Codec,
     /// No brightness drift and no sensor noise (for tests of geometry).
     pub clean: bool,
+    /// The truth, site file and images of frame 0 only, no video: trajectories for
+    /// benchmarks of the serving side, hundreds of times faster than rendering.
+    pub truth_only: bool,
 }
 
 /// What was written, and how fast.
@@ -126,7 +129,11 @@ pub fn synthesize(cfg: &SynthConfig, mut on_frame: impl FnMut(u32, u32)) -> Resu
     }
 
     let tmp_video = cfg.out_dir.join("video.tmp.mp4");
-    let writer = VideoSink::start(&tmp_video, cfg.codec, sc.fps, frame_size)?;
+    let writer = if cfg.truth_only {
+        None
+    } else {
+        Some(VideoSink::start(&tmp_video, cfg.codec, sc.fps, frame_size)?)
+    };
     let mut recorder = truth::Recorder::new(&layout, &scene, world, sc, n_frames);
     let t_render = Instant::now();
     let mut projected = Mat::default();
@@ -134,38 +141,44 @@ pub fn synthesize(cfg: &SynthConfig, mut on_frame: impl FnMut(u32, u32)) -> Resu
         sim.t = f as f64 * dt;
         let states: Vec<_> = sim.vehicles.iter().map(|v| (sim.state_of(v), v)).collect();
         recorder.record(f, &frame_from_ref[f as usize], &states);
-        let sprites: Vec<render::Sprite> = states
-            .iter()
-            .map(|(s, v)| render::Sprite {
-                pos: s.pos,
-                heading_rad: s.heading_rad,
-                body: &v.body,
-            })
-            .collect();
-        painter.paint(&scene, &sprites)?;
-        cam.project(&painter.work, &frame_from_ref[f as usize], &mut projected)?;
+        if f == 0 || writer.is_some() {
+            let sprites: Vec<render::Sprite> = states
+                .iter()
+                .map(|(s, v)| render::Sprite {
+                    pos: s.pos,
+                    heading_rad: s.heading_rad,
+                    body: &v.body,
+                })
+                .collect();
+            painter.paint(&scene, &sprites)?;
+            cam.project(&painter.work, &frame_from_ref[f as usize], &mut projected)?;
+        }
         if f == 0 {
             write_png(&paths.reference_png(), &projected)?;
             let mut empty = Mat::default();
             cam.project(&scene.canvas, &frame_from_ref[0], &mut empty)?;
             write_png(&cfg.out_dir.join("background.png"), &empty)?;
         }
-        let out = if cfg.clean {
-            projected.try_clone()?
-        } else {
-            let mut exposed = Mat::default();
-            cam.expose(&projected, sim.t, &mut exposed)?;
-            exposed
-        };
-        writer.send(out)?;
+        if let Some(writer) = &writer {
+            let out = if cfg.clean {
+                projected.try_clone()?
+            } else {
+                let mut exposed = Mat::default();
+                cam.expose(&projected, sim.t, &mut exposed)?;
+                exposed
+            };
+            writer.send(out)?;
+        }
         sim.step();
         on_frame(f + 1, n_frames);
     }
     let render_s = t_render.elapsed().as_secs_f64();
-    writer.finish()?;
     let video = paths.video();
-    std::fs::rename(&tmp_video, &video)
-        .with_context(|| format!("moving video to {}", video.display()))?;
+    if let Some(writer) = writer {
+        writer.finish()?;
+        std::fs::rename(&tmp_video, &video)
+            .with_context(|| format!("moving video to {}", video.display()))?;
+    }
     let truth = recorder.finish(cfg.seed, sim.signal().describe());
     truth
         .validate()

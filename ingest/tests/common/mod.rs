@@ -13,6 +13,7 @@ pub fn synth(dir: &Path, scenario: &str, seed: u64, seconds: f64) -> Truth {
         out_dir: dir.to_path_buf(),
         codec: Codec::Mp4v,
         clean: false,
+        truth_only: false,
     };
     synthesize(&cfg, |_, _| {}).unwrap().truth
 }
