@@ -8,7 +8,9 @@
 //! - [`params`]: query parameters parsed with messages that name the parameter.
 //! - [`routes`]: one module per resource, merged into [`app`].
 //! - [`openapi`]: the OpenAPI 3.1 document, built from the same table of routes.
+//! - [`cache`]: JSON answers kept in memory until the set of recordings changes.
 
+pub mod cache;
 pub mod error;
 pub mod openapi;
 pub mod params;
@@ -38,14 +40,25 @@ pub struct AppState {
     pub data_dir: PathBuf,
     /// Recordings already looked up (they never change once written).
     known: Arc<Mutex<HashMap<i64, Known>>>,
+    /// Answers kept in memory.
+    pub cache: Arc<cache::ResponseCache>,
 }
+
+/// The response cache's default budget.
+pub const DEFAULT_CACHE_BYTES: usize = 64 * 1024 * 1024;
 
 impl AppState {
     pub fn new(store: Store, data_dir: PathBuf) -> AppState {
+        AppState::with_cache(store, data_dir, DEFAULT_CACHE_BYTES)
+    }
+
+    /// With a response cache of `cache_bytes` (0 = none).
+    pub fn with_cache(store: Store, data_dir: PathBuf, cache_bytes: usize) -> AppState {
         AppState {
             store: Arc::new(store),
             data_dir,
             known: Arc::default(),
+            cache: Arc::new(cache::ResponseCache::new(cache_bytes)),
         }
     }
 
@@ -117,13 +130,15 @@ pub fn not_modified(headers: &HeaderMap, etag: &HeaderValue) -> bool {
         })
 }
 
-/// `response` with its ETag, or a bare 304 when the client holds it already.
+/// `response` with its ETag (and cacheable), or a bare 304 when the client holds it
+/// already.
 pub fn tagged(headers: &HeaderMap, etag: HeaderValue, response: impl IntoResponse) -> Response {
     if not_modified(headers, &etag) {
         return (StatusCode::NOT_MODIFIED, [(header::ETAG, etag)]).into_response();
     }
     let mut r = response.into_response();
     r.headers_mut().insert(header::ETAG, etag);
+    r.extensions_mut().insert(cache::Cacheable);
     r
 }
 
@@ -133,7 +148,8 @@ pub fn app(state: AppState) -> Router {
     // Zips are compressed already; CSV and JSON shrink five to ten times.
     let compress = DefaultPredicate::new().and(NotForContentType::const_new("application/zip"));
     routes::router()
-        .with_state(state)
+        .with_state(state.clone())
+        .layer(axum::middleware::from_fn_with_state(state, cache::layer))
         .layer(tower_http::compression::CompressionLayer::new().compress_when(compress))
         .layer(tower_http::timeout::TimeoutLayer::with_status_code(
             StatusCode::REQUEST_TIMEOUT,

@@ -15,6 +15,9 @@ struct Cli {
     /// The ingest's data dir (background images and Parquet files for the exports).
     #[arg(long, default_value = "data")]
     data_dir: PathBuf,
+    /// Memory for answers kept until the recordings change, MiB (0 = no cache).
+    #[arg(long, default_value_t = 64)]
+    cache_mib: usize,
     #[arg(long, default_value = "127.0.0.1:8080")]
     listen: SocketAddr,
 }
@@ -45,7 +48,9 @@ async fn run(cli: Cli) -> Result<()> {
     println!(
         "UrbanFlow API on http://{addr}/api/v1/recordings (OpenAPI: http://{addr}/api/openapi.json)"
     );
-    axum::serve(listener, app(AppState::new(store, cli.data_dir)))
+    let state = AppState::with_cache(store, cli.data_dir, cli.cache_mib * 1024 * 1024);
+    tokio::spawn(urbanflow_api::cache::watch_generation(state.clone()));
+    axum::serve(listener, app(state))
         .with_graceful_shutdown(async {
             let _ = tokio::signal::ctrl_c().await;
         })

@@ -842,3 +842,61 @@ async fn the_openapi_document_validates() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// A second ask is answered from memory, the same bytes and ETag (and a 304 for the
+/// tag); a server without a cache answers the same; a new recording drops what was kept.
+#[tokio::test]
+async fn cached_answers_equal_fresh_ones_until_the_recordings_change() {
+    let f = fixture().await;
+    let uris = [
+        format!("/api/v1/recordings/{}/tracks?maneuver=TL", f.ids[0]),
+        format!("/api/v1/recordings/{}/frames/45", f.ids[0]),
+        "/api/v1/pairs?kind=GS-TL".to_string(),
+        "/api/v1/recordings".to_string(),
+    ];
+    for uri in &uris {
+        let first = get(&f.state, uri).await;
+        let (entries, _) = f.state.cache.size();
+        let second = get(&f.state, uri).await;
+        assert_eq!(f.state.cache.size().0, entries, "{uri}: a hit stores nothing");
+        assert!(entries > 0);
+        assert_eq!(first.bytes, second.bytes, "{uri}");
+        assert_eq!(first.headers.get(header::ETAG), second.headers.get(header::ETAG));
+        if let Some(tag) = first.headers.get(header::ETAG) {
+            let again = send(
+                &f.state,
+                Request::get(uri.as_str())
+                    .header(header::IF_NONE_MATCH, tag)
+                    .body(Body::empty())
+                    .unwrap(),
+            )
+            .await;
+            assert_eq!(again.status, StatusCode::NOT_MODIFIED, "{uri}");
+        }
+    }
+    // The same answers from a server that keeps nothing.
+    let path = f._dir.path().join("api.db");
+    let bare = AppState::with_cache(
+        Store::open_read_only(&path).await.unwrap(),
+        f.state.data_dir.clone(),
+        0,
+    );
+    for uri in &uris {
+        assert_eq!(get(&f.state, uri).await.bytes, get(&bare, uri).await.bytes, "{uri}");
+    }
+    assert_eq!(bare.cache.size().0, 0);
+    // Downloads are streamed, never kept.
+    let before = f.state.cache.size().0;
+    get(&f.state, &format!("/api/v1/recordings/{}/export/csv", f.ids[0])).await;
+    assert_eq!(f.state.cache.size().0, before);
+    // A new recording lands: the watcher drops the cache and the list shows it.
+    let watcher = tokio::spawn(urbanflow_api::cache::watch_generation(f.state.clone()));
+    tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+    let writer = Store::open(&path).await.unwrap();
+    writer.write_recording(&recording("00cc")).await.unwrap();
+    writer.close().await;
+    tokio::time::sleep(urbanflow_api::cache::GENERATION_POLL * 2).await;
+    let list = ok(&f.state, "/api/v1/recordings").await;
+    assert_eq!(list["recordings"].as_array().unwrap().len(), 3);
+    watcher.abort();
+}

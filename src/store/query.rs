@@ -179,6 +179,14 @@ impl Store {
             .transpose()?)
     }
 
+    /// What changes when a recording is added or removed: (count, largest id).
+    pub async fn recordings_fingerprint(&self) -> Result<(i64, i64), StoreError> {
+        let row = sqlx::query("SELECT count(*), coalesce(max(id), 0) FROM recordings")
+            .fetch_one(&self.pool)
+            .await?;
+        Ok((row.try_get(0)?, row.try_get(1)?))
+    }
+
     /// Trajectory points in the whole database.
     pub async fn count_points(&self) -> Result<u64, StoreError> {
         let n: i64 = sqlx::query_scalar("SELECT count(*) FROM track_points")
@@ -272,7 +280,8 @@ impl Store {
             .collect::<Result<_, sqlx::Error>>()?)
     }
 
-    /// Every vehicle present in one frame, by track id.
+    /// Every vehicle present in one frame, by track id. The frame index is named: without
+    /// statistics (no ANALYZE) SQLite would rather walk the recording's whole primary key.
     pub async fn frame_vehicles(
         &self,
         recording: RecordingId,
@@ -281,7 +290,7 @@ impl Store {
         let rows = sqlx::query(
             "SELECT p.*, t.class, t.length_m, t.width_m, t.first_frame, t.last_frame, \
              t.maneuver, t.entry_section, t.exit_section \
-             FROM track_points p JOIN tracks t \
+             FROM track_points p INDEXED BY track_points_by_frame JOIN tracks t \
              ON t.recording_id = p.recording_id AND t.track_id = p.track_id \
              WHERE p.recording_id = ? AND p.frame = ? ORDER BY p.track_id",
         )

@@ -10,6 +10,7 @@ use crate::AppState;
 use crate::error::ApiError;
 use axum::Router;
 use axum::http::Uri;
+use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 use urbanflow::dataset::{Track, TrackPoint};
 use urbanflow::types::{GlobalTrackId, RecordingId};
@@ -66,6 +67,13 @@ pub fn next_link(uri: &Uri, last: Option<i64>) -> Option<String> {
         .collect();
     query.push(format!("after={last}"));
     Some(format!("{}?{}", uri.path(), query.join("&")))
+}
+
+/// `response`, marked for the cache (its answer holds until the recordings change).
+pub fn cacheable(response: impl IntoResponse) -> Response {
+    let mut r = response.into_response();
+    r.extensions_mut().insert(crate::cache::Cacheable);
+    r
 }
 
 /// Cuts a page fetched with one row too many: the rows to send and whether more follow.

@@ -1,13 +1,13 @@
 //! `GET /api/v1/pairs` (filtered, keyset-paged) and `GET /api/v1/pairs/{id}` (the pair
 //! with both vehicles' points over the interaction).
 
-use super::{TrackOut, TrackWithPoints, next_link, split_page};
+use super::{TrackOut, TrackWithPoints, cacheable, next_link, split_page};
 use crate::AppState;
 use crate::error::ApiError;
 use crate::params::{Params, path_id};
 use axum::extract::{Path, State};
 use axum::http::Uri;
-use axum::response::{IntoResponse, Response};
+use axum::response::Response;
 use axum::routing::get;
 use axum::{Json, Router};
 use serde::Serialize;
@@ -79,7 +79,7 @@ async fn list(State(state): State<AppState>, uri: Uri) -> Result<Response, ApiEr
         pairs: rows.iter().map(PairOut::new).collect(),
         next: next_link(&uri, last),
     };
-    Ok(Json(page).into_response())
+    Ok(cacheable(Json(page)))
 }
 
 #[derive(Serialize)]
@@ -158,5 +158,5 @@ async fn one(
         ],
         window,
     };
-    Ok(Json(detail).into_response())
+    Ok(cacheable(Json(detail)))
 }

@@ -1,7 +1,7 @@
 //! `GET /api/v1/recordings`, `/recordings/{id}`, `/recordings/{id}/tracks` and
 //! `/recordings/{id}/frames/{frame}`.
 
-use super::{TrackOut, next_link, split_page};
+use super::{TrackOut, cacheable, next_link, split_page};
 use crate::error::ApiError;
 use crate::params::{Params, path_id};
 use crate::{AppState, tagged};
@@ -26,10 +26,10 @@ pub fn router() -> Router<AppState> {
 async fn list(
     State(state): State<AppState>,
     uri: Uri,
-) -> Result<Json<serde_json::Value>, ApiError> {
+) -> Result<Response, ApiError> {
     Params::parse(uri.query())?.finish()?;
     let recordings = state.store.list_recordings().await?;
-    Ok(Json(serde_json::json!({ "recordings": recordings })))
+    Ok(cacheable(Json(serde_json::json!({ "recordings": recordings }))))
 }
 
 async fn one(
