@@ -25,11 +25,16 @@ APT_PACKAGES=(python3-venv sqlite3)
 log() { printf '[bench-api] %s\n' "$*" >&2; }
 
 if [ ! -f "$DB" ]; then
-  # BUILD_DB
-  log "no database at $DB: make one with the synthetic dataset generator"
-  log "  (cargo run --release -p urbanflow-ingest -- synth-db --help),"
-  log "  or pass an existing one: scripts/bench-api.sh data/urbanflow.db"
-  exit 1
+  if [ "$DB" != data/bench.db ]; then
+    log "no database at $DB"
+    exit 1
+  fi
+  # 32 synthetic recordings of 10 minutes from their truth: about 16.8 million points,
+  # 2 GiB, some 11 minutes on 2 cores.
+  log "building $DB from synthetic recordings (urbanflow-ingest synth-db)"
+  cargo build --quiet -p urbanflow-ingest
+  target/debug/urbanflow-ingest synth-db --scenario four_way --recordings 32 --seconds 600 \
+    --db "$DB" --data-dir data/bench-data
 fi
 
 missing=()
@@ -54,7 +59,7 @@ fi
 log "building the release binaries"
 cargo build --release --quiet -p urbanflow-api -p urbanflow --bins
 
-exec target/release/urbanflow-api-bench --db "$DB" \
+exec target/release/urbanflow-api-bench --db "$DB" --data-dir "${DATA_DIR:-data/bench-data}" \
   --server target/release/urbanflow-api \
   --urbanflow target/release/urbanflow \
   --datasette "$VENV/bin/datasette" \

@@ -16,6 +16,7 @@ fi
 ./target/debug/urbanflow-ingest run "$OUT/video.mp4" --site "$OUT/site.json" --db "$DB" --data-dir data
 ./target/debug/urbanflow db info --db "$DB"
 if [ -z "${URBANFLOW_DEMO_NO_SERVE:-}" ]; then
-  echo "serving $DB on http://127.0.0.1:8080/api/v1/recordings (Ctrl-C stops)"
-  exec ./target/debug/urbanflow-api --db "$DB" --listen 127.0.0.1:8080
+  echo "serving $DB (Ctrl-C stops): try http://127.0.0.1:8080/api/v1/recordings/1/tracks?maneuver=TL"
+  echo "  and http://127.0.0.1:8080/api/v1/recordings/1/export/ngsim"
+  exec ./target/debug/urbanflow-api --db "$DB" --data-dir data --listen 127.0.0.1:8080
 fi

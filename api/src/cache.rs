@@ -22,8 +22,8 @@ use std::time::Duration;
 #[derive(Debug, Clone, Copy)]
 pub struct Cacheable;
 
-/// Answers larger than this are not kept (a long track's points may be megabytes).
-const MAX_ENTRY_BYTES: usize = 4 * 1024 * 1024;
+/// Answers larger than this are not kept (a long track with its points is a few megabytes).
+const MAX_ENTRY_BYTES: usize = 16 * 1024 * 1024;
 /// How often the recordings are checked for changes.
 pub const GENERATION_POLL: Duration = Duration::from_secs(2);
 

@@ -45,7 +45,7 @@ pub struct AppState {
 }
 
 /// The response cache's default budget.
-pub const DEFAULT_CACHE_BYTES: usize = 64 * 1024 * 1024;
+pub const DEFAULT_CACHE_BYTES: usize = 256 * 1024 * 1024;
 
 impl AppState {
     pub fn new(store: Store, data_dir: PathBuf) -> AppState {

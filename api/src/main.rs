@@ -16,7 +16,7 @@ struct Cli {
     #[arg(long, default_value = "data")]
     data_dir: PathBuf,
     /// Memory for answers kept until the recordings change, MiB (0 = no cache).
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = 256)]
     cache_mib: usize,
     #[arg(long, default_value = "127.0.0.1:8080")]
     listen: SocketAddr,

@@ -21,7 +21,8 @@
 //!   connection or a short body counts as a failure; requests/s and the latency
 //!   percentiles (nearest rank) count successful requests only. Requests still in flight
 //!   at the end count neither way (`unfinished` in the JSON: with answers slower than the
-//!   window, requests/s is 0). A keep-alive connection the server closed before
+//!   window, requests/s is 0); they are let finish before the next phase starts, so no
+//!   phase pays for the previous one's backlog. A keep-alive connection the server closed before
 //!   answering is reopened and the request sent again.
 //! - **Export** (unless `--skip-export`). The wall time of `urbanflow export --format
 //!   ngsim` over the whole database and its peak resident set (`VmHWM` polled from
@@ -48,6 +49,8 @@ use tokio::net::TcpStream;
 use urbanflow::store::Store;
 use urbanflow::types::{GlobalTrackId, RecordingId, TrackId};
 
+/// How long a request still in flight at the end of a phase may take to finish.
+const DRAIN: Duration = Duration::from_secs(120);
 /// How long each load phase runs before measuring.
 const WARM_UP: Duration = Duration::from_secs(1);
 /// Recordings sampled for the per-recording queries.
@@ -89,6 +92,9 @@ struct Cli {
     /// Concurrent keep-alive connections per server.
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=4096))]
     connections: u32,
+    /// Our server's response cache, MiB (0 = off: every answer from SQLite).
+    #[arg(long, default_value_t = 256)]
+    cache_mib: usize,
     /// Skip the export comparison.
     #[arg(long)]
     skip_export: bool,
@@ -207,6 +213,7 @@ fn run(cli: Cli) -> Result<()> {
         db_bytes: std::fs::metadata(&cli.db).map(|m| m.len()).unwrap_or(0),
         datasette_version,
         connections: cli.connections,
+        cache_mib: cli.cache_mib,
         seconds: cli.seconds,
         warm_up_s: WARM_UP.as_secs(),
         client_threads: 1,
@@ -543,6 +550,7 @@ fn start_ours(cli: &Cli) -> Result<ServerProcess> {
         .arg("--data-dir")
         .arg(&cli.data_dir)
         .args(["--listen", "127.0.0.1:0"])
+        .args(["--cache-mib", &cli.cache_mib.to_string()])
         .env("NO_COLOR", "1")
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -979,10 +987,14 @@ async fn connection(
     while tokio::time::Instant::now() < end {
         let req = &urls[next.fetch_add(1, Ordering::Relaxed) % urls.len()];
         let started = Instant::now();
-        // A request still in flight at the end is neither a success nor a failure.
-        let Ok(outcome) = tokio::time::timeout_at(end, send(&mut conn, addr, req, &mut body)).await
-        else {
+        // A request still in flight at the end is neither a success nor a failure; it is
+        // let finish (up to DRAIN) so that the server is idle when the next phase starts,
+        // rather than still working off this one's backlog.
+        let request = send(&mut conn, addr, req, &mut body);
+        tokio::pin!(request);
+        let Ok(outcome) = tokio::time::timeout_at(end, &mut request).await else {
             tally.unfinished_since = Some(started);
+            let _ = tokio::time::timeout(DRAIN, request).await;
             break;
         };
         let done = Instant::now();
@@ -1254,6 +1266,8 @@ fn measure_export(cli: &Cli, tmp: &Path, points: u64) -> Result<Export> {
 
 struct Report<'a> {
     db: String,
+    /// Our server's response cache, MiB (0 = off).
+    cache_mib: usize,
     db_bytes: u64,
     datasette_version: String,
     connections: u32,
@@ -1336,6 +1350,7 @@ impl Report<'_> {
             "pair_kind": s.pair_kind,
             "datasette_version": self.datasette_version,
             "connections": self.connections,
+            "cache_mib": self.cache_mib,
             "seconds": self.seconds,
             "warm_up_s": self.warm_up_s,
             "client_threads": self.client_threads,
@@ -1364,6 +1379,17 @@ impl Report<'_> {
              {} s per query; the client runs on {} tokio worker thread, leaving the other \
              cores to the server",
             self.connections, self.warm_up_s, self.seconds, self.client_threads
+        );
+        println!(
+            "our response cache: {}",
+            if self.cache_mib == 0 {
+                "off (every answer read from SQLite)".to_string()
+            } else {
+                format!(
+                    "{} MiB (answers kept until the recordings change)",
+                    self.cache_mib
+                )
+            }
         );
         println!(
             "{:<18} {:>9} {:>7} {:>7} {:>5} | {:>13} {:>7} {:>7} {:>5} | {:>6}",
