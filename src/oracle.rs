@@ -113,11 +113,11 @@ fn accelerations(points: &mut [TrackPoint], fps: f64) {
             continue;
         }
         let v: Vec<(f64, f64, u32)> = run.iter().map(|p| (p.vx_mps, p.vy_mps, p.frame)).collect();
-        for i in 0..n {
+        for (i, p) in run.iter_mut().enumerate() {
             let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
             let dt = f64::from(v[b].2 - v[a].2) / fps;
-            run[i].ax_mps2 = (v[b].0 - v[a].0) / dt;
-            run[i].ay_mps2 = (v[b].1 - v[a].1) / dt;
+            p.ax_mps2 = (v[b].0 - v[a].0) / dt;
+            p.ay_mps2 = (v[b].1 - v[a].1) / dt;
         }
     }
 }

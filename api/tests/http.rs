@@ -858,10 +858,17 @@ async fn cached_answers_equal_fresh_ones_until_the_recordings_change() {
         let first = get(&f.state, uri).await;
         let (entries, _) = f.state.cache.size();
         let second = get(&f.state, uri).await;
-        assert_eq!(f.state.cache.size().0, entries, "{uri}: a hit stores nothing");
+        assert_eq!(
+            f.state.cache.size().0,
+            entries,
+            "{uri}: a hit stores nothing"
+        );
         assert!(entries > 0);
         assert_eq!(first.bytes, second.bytes, "{uri}");
-        assert_eq!(first.headers.get(header::ETAG), second.headers.get(header::ETAG));
+        assert_eq!(
+            first.headers.get(header::ETAG),
+            second.headers.get(header::ETAG)
+        );
         if let Some(tag) = first.headers.get(header::ETAG) {
             let again = send(
                 &f.state,
@@ -882,12 +889,20 @@ async fn cached_answers_equal_fresh_ones_until_the_recordings_change() {
         0,
     );
     for uri in &uris {
-        assert_eq!(get(&f.state, uri).await.bytes, get(&bare, uri).await.bytes, "{uri}");
+        assert_eq!(
+            get(&f.state, uri).await.bytes,
+            get(&bare, uri).await.bytes,
+            "{uri}"
+        );
     }
     assert_eq!(bare.cache.size().0, 0);
     // Downloads are streamed, never kept.
     let before = f.state.cache.size().0;
-    get(&f.state, &format!("/api/v1/recordings/{}/export/csv", f.ids[0])).await;
+    get(
+        &f.state,
+        &format!("/api/v1/recordings/{}/export/csv", f.ids[0]),
+    )
+    .await;
     assert_eq!(f.state.cache.size().0, before);
     // A new recording lands: the watcher drops the cache and the list shows it.
     let watcher = tokio::spawn(urbanflow_api::cache::watch_generation(f.state.clone()));

@@ -23,13 +23,12 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/recordings/{id}/frames/{frame}", get(frame))
 }
 
-async fn list(
-    State(state): State<AppState>,
-    uri: Uri,
-) -> Result<Response, ApiError> {
+async fn list(State(state): State<AppState>, uri: Uri) -> Result<Response, ApiError> {
     Params::parse(uri.query())?.finish()?;
     let recordings = state.store.list_recordings().await?;
-    Ok(cacheable(Json(serde_json::json!({ "recordings": recordings }))))
+    Ok(cacheable(Json(
+        serde_json::json!({ "recordings": recordings }),
+    )))
 }
 
 async fn one(
