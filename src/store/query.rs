@@ -195,15 +195,6 @@ impl Store {
         Ok(n as u64)
     }
 
-    /// Whether the recording exists.
-    pub async fn has_recording(&self, id: RecordingId) -> Result<bool, StoreError> {
-        let n: i64 = sqlx::query_scalar("SELECT count(*) FROM recordings WHERE id = ?")
-            .bind(id.0)
-            .fetch_one(&self.pool)
-            .await?;
-        Ok(n > 0)
-    }
-
     /// Up to `limit` tracks of a recording matching `filter`, by track id, starting after
     /// track `after`.
     pub async fn tracks_page(
