@@ -14,6 +14,7 @@ pub mod cache;
 pub mod error;
 pub mod openapi;
 pub mod params;
+pub mod points_json;
 pub mod routes;
 
 use axum::Router;

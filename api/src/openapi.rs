@@ -3,6 +3,7 @@
 //! table against the router, so a route cannot exist undocumented or the reverse.
 
 use crate::AppState;
+use crate::points_json::POINT_COLUMNS;
 use axum::routing::get;
 use axum::{Json, Router};
 use serde_json::{Value, json};
@@ -177,7 +178,7 @@ pub const OPERATIONS: &[Operation] = &[
             query(
                 "points",
                 Kind::Bool,
-                "Include the smoothed points with road coordinates.",
+                "Include the smoothed points with road coordinates, as columns.",
             ),
             query("from_frame", Kind::Id, "First frame of the points."),
             query("to_frame", Kind::Id, "Last frame of the points."),
@@ -404,7 +405,28 @@ fn components() -> Value {
             "pet_s",
         ],
     );
-    let with_points = json!({"allOf": [{"$ref": "#/components/schemas/Track"}, object(json!({"points": {"type": "array", "items": {"$ref": "#/components/schemas/TrackPoint"}}}), &["points"])]});
+    let with_points = json!({"allOf": [{"$ref": "#/components/schemas/Track"}, object(json!({"points": {"$ref": "#/components/schemas/PointColumns"}}), &["points"])]});
+    let column = |items: Value| json!({"type": "array", "items": items});
+    let mut columns = serde_json::Map::new();
+    columns.insert("n_points".into(), int.clone());
+    for name in POINT_COLUMNS {
+        let items = match name {
+            "frame" => int.clone(),
+            "section_id" | "lane_id" => nullable_int.clone(),
+            "interpolated" => json!({"type": "boolean"}),
+            _ => json!({"type": ["number", "null"]}),
+        };
+        columns.insert(name.into(), column(items));
+    }
+    let mut required: Vec<&str> = vec!["n_points"];
+    required.extend(POINT_COLUMNS);
+    let point_columns = {
+        let mut o = object(Value::Object(columns), &required);
+        o["description"] = json!(
+            "A track's points as columns, one array per field, all of length n_points, in frame order. Metres, m/s and m/s² are rounded to 3 decimals, headings to 4 decimals of a radian; the exports keep full precision. Road coordinates are null off the road."
+        );
+        o
+    };
     let summary = object(
         json!({"id": int, "site": string, "name": string, "fps": num, "n_frames": int, "duration_s": num, "n_tracks": int, "n_pairs": int, "created_at": string}),
         &[
@@ -433,6 +455,7 @@ fn components() -> Value {
         }), &["id", "site", "fps", "n_frames", "duration_s", "m_per_px", "maneuvers", "pairs"]),
         "Track": track,
         "TrackPoint": point,
+        "PointColumns": point_columns,
         "TrackDetail": {"oneOf": [{"$ref": "#/components/schemas/Track"}, {"$ref": "#/components/schemas/TrackWithPoints"}]},
         "TrackWithPoints": with_points,
         "TrackPage": object(json!({"recording_id": int, "tracks": {"type": "array", "items": {"$ref": "#/components/schemas/Track"}}, "next": next}), &["recording_id", "tracks", "next"]),

@@ -307,17 +307,27 @@ async fn a_track_comes_with_its_points() {
     assert_eq!(meta["maneuver"], "TL");
     assert!(meta.get("points").is_none());
     let full = ok(&f.state, &format!("/api/v1/tracks/{gid}?points=true")).await;
-    let points = full["points"].as_array().unwrap();
-    assert_eq!(points.len(), 50);
-    assert_eq!(points[0]["frame"], 10);
-    assert_eq!(points[0]["road"]["section_id"], 1);
-    assert_eq!(points[0]["road"]["lane_id"], 1);
+    let points = &full["points"];
+    assert_eq!(points["n_points"], 50);
+    for column in urbanflow_api::points_json::POINT_COLUMNS {
+        let values = points[column].as_array();
+        assert_eq!(values.map(Vec::len), Some(50), "{column}");
+    }
+    assert_eq!(points["frame"][0], 10);
+    assert_eq!(points["frame"][49], 59);
+    assert_eq!(points["section_id"][0], 1);
+    assert_eq!(points["lane_id"][0], 1);
+    assert_eq!(points["interpolated"][0], false);
     let cut = ok(
         &f.state,
         &format!("/api/v1/tracks/{gid}?points=1&from_frame=20&to_frame=24"),
     )
     .await;
-    assert_eq!(cut["points"].as_array().unwrap().len(), 5);
+    assert_eq!(cut["points"]["n_points"], 5);
+    assert_eq!(
+        cut["points"]["frame"],
+        serde_json::json!([20, 21, 22, 23, 24])
+    );
     for missing in [f.ids[1] * 1_000_000 + 9, 999 * 1_000_000 + 1, 5] {
         let a = get(&f.state, &format!("/api/v1/tracks/{missing}")).await;
         assert_eq!(a.status, StatusCode::NOT_FOUND, "{missing}");
@@ -429,9 +439,10 @@ async fn a_pair_comes_with_both_vehicles_over_the_shared_frames() {
     assert_eq!(v[0]["track_id"], 1);
     assert_eq!(v[1]["track_id"], 2);
     for vehicle in v {
-        let points = vehicle["points"].as_array().unwrap();
-        assert_eq!(points.len(), 40);
-        assert_eq!(points[0]["frame"], 10);
+        let points = &vehicle["points"];
+        assert_eq!(points["n_points"], 40);
+        assert_eq!(points["frame"].as_array().unwrap().len(), 40);
+        assert_eq!(points["frame"][0], 10);
     }
     let a = get(&f.state, "/api/v1/pairs/123456").await;
     assert_eq!(a.status, StatusCode::NOT_FOUND);

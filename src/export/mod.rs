@@ -21,7 +21,6 @@ use crate::geometry::Vec2;
 use crate::site::SiteModel;
 use crate::store::{Store, StoreError};
 use crate::types::{RecordingId, TrackId};
-use futures_util::stream::{BoxStream, StreamExt};
 use std::collections::BTreeMap;
 use std::fmt;
 use std::io::{self, Write};
@@ -395,40 +394,63 @@ impl RecordingContext {
     }
 }
 
-/// A recording's points, one frame at a time.
+/// How many frames [`Frames`] reads at a time: about 8 s at 30 fps, a few thousand rows.
+const FRAMES_PER_READ: u32 = 256;
+
+/// A recording's points, one frame at a time (every frame, or every `step`th), read
+/// from the store a window of frames at a time.
 pub struct Frames<'a> {
-    stream: BoxStream<'a, Result<TrackPoint, StoreError>>,
-    pending: Option<TrackPoint>,
+    store: &'a Store,
+    recording: RecordingId,
+    step: u32,
+    /// The first frame not read yet, and one past the last frame with points.
+    next: u32,
+    end: Option<u32>,
+    /// Points read and not handed out, in frame order.
+    buffer: std::collections::VecDeque<TrackPoint>,
 }
 
 impl<'a> Frames<'a> {
     pub fn new(store: &'a Store, recording: RecordingId) -> Frames<'a> {
+        Frames::every(store, recording, 1)
+    }
+
+    /// Only the frames that are multiples of `step`.
+    pub fn every(store: &'a Store, recording: RecordingId, step: u32) -> Frames<'a> {
         Frames {
-            stream: store.points_by_frame(recording),
-            pending: None,
+            store,
+            recording,
+            step: step.max(1),
+            next: 0,
+            end: None,
+            buffer: Default::default(),
         }
     }
 
     /// The next frame with vehicles in it and its points (by track id).
     pub async fn next(&mut self) -> Result<Option<(u32, Vec<TrackPoint>)>, StoreError> {
-        let first = match self.pending.take() {
-            Some(p) => p,
-            None => match self.stream.next().await {
-                Some(p) => p?,
-                None => return Ok(None),
-            },
+        let end = match self.end {
+            Some(e) => e,
+            None => *self.end.insert(self.store.frame_end(self.recording).await?),
         };
-        let frame = first.frame;
-        let mut points = vec![first];
-        while let Some(p) = self.stream.next().await {
-            let p = p?;
-            if p.frame != frame {
-                self.pending = Some(p);
-                break;
-            }
-            points.push(p);
+        // A window ends on a frame boundary, so a frame is never split between reads.
+        while self.buffer.is_empty() && self.next < end {
+            let to = self
+                .next
+                .saturating_add(FRAMES_PER_READ * self.step)
+                .min(end);
+            let points = self
+                .store
+                .points_in_frames(self.recording, self.next, to, self.step)
+                .await?;
+            self.buffer.extend(points);
+            self.next = to;
         }
-        Ok(Some((frame, points)))
+        let Some(frame) = self.buffer.front().map(|p| p.frame) else {
+            return Ok(None);
+        };
+        let n = self.buffer.iter().take_while(|p| p.frame == frame).count();
+        Ok(Some((frame, self.buffer.drain(..n).collect())))
     }
 }
 

@@ -46,6 +46,14 @@ pub fn source_of(k: u64, fps: f64) -> (u32, f64) {
     (f0 as u32, if w < 1e-6 { 0.0 } else { w })
 }
 
+/// The step between the source frames that 10 Hz frames fall on exactly, when they all
+/// do (`fps` a multiple of 10: 30 fps → 3); else `None` (some need two frames).
+pub fn exact_step(fps: f64) -> Option<u32> {
+    let ratio = fps / RATE_HZ;
+    let step = ratio.round();
+    ((ratio - step).abs() < 1e-9 && step >= 1.0).then_some(step as u32)
+}
+
 /// How many 10 Hz frames a track spanning source frames `first..=last` has.
 pub fn frames_10hz(first: u32, last: u32, fps: f64) -> u32 {
     let mut k = ((first as f64 * RATE_HZ / fps) - 1.0).max(0.0).floor() as u64;
@@ -284,7 +292,8 @@ pub async fn write<S: FileSink>(
             .collect();
         let location = location(ctx);
         let mut resampler = Resampler::new(fps);
-        let mut frames = Frames::new(store, ctx.id);
+        // At 30 fps only every third frame lands in the file: the others are not read.
+        let mut frames = Frames::every(store, ctx.id, exact_step(fps).unwrap_or(1));
         while let Some((frame, points)) = frames.next().await? {
             let mut result = Ok(());
             resampler.push(frame, points, |k, pts| {

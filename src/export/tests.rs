@@ -166,6 +166,21 @@ fn frames_at_10_hz_count_what_the_resampler_emits() {
 }
 
 #[test]
+fn only_rates_that_are_multiples_of_10_hz_skip_frames() {
+    assert_eq!(ngsim::exact_step(30.0), Some(3));
+    assert_eq!(ngsim::exact_step(60.0), Some(6));
+    assert_eq!(ngsim::exact_step(10.0), Some(1));
+    assert_eq!(ngsim::exact_step(25.0), None);
+    assert_eq!(ngsim::exact_step(29.97), None);
+    assert_eq!(ngsim::exact_step(5.0), None);
+    // Every 10 Hz frame of a 30 fps recording falls exactly on a multiple of the step.
+    for k in 0..100_000u64 {
+        let (f0, w) = ngsim::source_of(k, 30.0);
+        assert_eq!((f0, w), (k as u32 * 3, 0.0));
+    }
+}
+
+#[test]
 fn highd_files_use_image_metres_and_highd_neighbours() {
     let (_dir, files) = export_two_cars(ExportFormat::HighD);
     assert_eq!(

@@ -6,6 +6,7 @@
 
 pub mod jobs;
 mod query;
+mod raw;
 mod read;
 mod write;
 

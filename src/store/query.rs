@@ -6,11 +6,13 @@
 //! page costs the same wherever it starts. Every SQL text is static; optional filters bind
 //! NULL and read `(? IS NULL OR column = ?)`.
 
+use super::raw::{
+    Bind, pair_columns, pair_from_raw, point_columns, point_from_raw, track_columns, track_from_raw,
+};
 use super::read::point_from_row;
 use super::{Store, StoreError};
 use crate::dataset::{InteractionPair, RecordingMeta, Track, TrackPoint};
 use crate::types::{Maneuver, PairKind, RecordingId, TrackId, VehicleClass};
-use futures_util::stream::{BoxStream, StreamExt};
 use serde::Serialize;
 use sqlx::Row;
 use std::collections::BTreeMap;
@@ -204,33 +206,35 @@ impl Store {
         after: Option<TrackId>,
         limit: u32,
     ) -> Result<Vec<Track>, StoreError> {
-        let rows = sqlx::query(
-            "SELECT t.* FROM tracks t \
-             WHERE t.recording_id = ?1 AND t.track_id > ?2 \
-             AND (?3 IS NULL OR t.maneuver = ?3) \
-             AND (?4 IS NULL OR t.class = ?4) \
-             AND (?5 IS NULL OR t.last_frame >= ?5) \
-             AND (?6 IS NULL OR t.first_frame <= ?6) \
-             AND ((?7 IS NULL AND ?8 IS NULL) OR EXISTS (SELECT 1 FROM track_points p \
-                  WHERE p.recording_id = t.recording_id AND p.track_id = t.track_id \
-                  AND (?7 IS NULL OR p.section_id = ?7) AND (?8 IS NULL OR p.lane_id = ?8))) \
-             ORDER BY t.track_id LIMIT ?9",
+        self.raw_rows(
+            concat!(
+                "SELECT ",
+                track_columns!("t."),
+                " FROM tracks t \
+                 WHERE t.recording_id = ?1 AND t.track_id > ?2 \
+                 AND (?3 IS NULL OR t.maneuver = ?3) \
+                 AND (?4 IS NULL OR t.class = ?4) \
+                 AND (?5 IS NULL OR t.last_frame >= ?5) \
+                 AND (?6 IS NULL OR t.first_frame <= ?6) \
+                 AND ((?7 IS NULL AND ?8 IS NULL) OR EXISTS (SELECT 1 FROM track_points p \
+                      WHERE p.recording_id = t.recording_id AND p.track_id = t.track_id \
+                      AND (?7 IS NULL OR p.section_id = ?7) AND (?8 IS NULL OR p.lane_id = ?8))) \
+                 ORDER BY t.track_id LIMIT ?9"
+            ),
+            &[
+                Bind::I64(recording.0),
+                Bind::I64(after.map_or(i64::MIN, |t| t.0)),
+                Bind::opt_text(filter.maneuver.map(|m| m.as_str())),
+                Bind::opt_text(filter.class.map(|c| c.as_str())),
+                Bind::opt_i64(filter.from_frame.map(i64::from)),
+                Bind::opt_i64(filter.to_frame.map(i64::from)),
+                Bind::opt_i64(filter.section.map(i64::from)),
+                Bind::opt_i64(filter.lane.map(i64::from)),
+                Bind::I64(i64::from(limit)),
+            ],
+            track_from_raw,
         )
-        .bind(recording.0)
-        .bind(after.map_or(i64::MIN, |t| t.0))
-        .bind(filter.maneuver.map(|m| m.as_str()))
-        .bind(filter.class.map(|c| c.as_str()))
-        .bind(filter.from_frame.map(i64::from))
-        .bind(filter.to_frame.map(i64::from))
-        .bind(filter.section.map(i64::from))
-        .bind(filter.lane.map(i64::from))
-        .bind(i64::from(limit))
-        .fetch_all(&self.pool)
-        .await?;
-        Ok(rows
-            .iter()
-            .map(track_from_row)
-            .collect::<Result<_, sqlx::Error>>()?)
+        .await
     }
 
     /// One track's summary, `None` when the recording has no such track.
@@ -255,20 +259,22 @@ impl Store {
         from_frame: Option<u32>,
         to_frame: Option<u32>,
     ) -> Result<Vec<TrackPoint>, StoreError> {
-        let rows = sqlx::query(
-            "SELECT * FROM track_points WHERE recording_id = ? AND track_id = ? \
-             AND frame >= ? AND frame <= ? ORDER BY frame",
+        self.raw_rows(
+            concat!(
+                "SELECT ",
+                point_columns!(""),
+                " FROM track_points WHERE recording_id = ? AND track_id = ? \
+                 AND frame >= ? AND frame <= ? ORDER BY frame"
+            ),
+            &[
+                Bind::I64(recording.0),
+                Bind::I64(track.0),
+                Bind::I64(from_frame.map_or(0, i64::from)),
+                Bind::I64(to_frame.map_or(i64::MAX, i64::from)),
+            ],
+            point_from_raw,
         )
-        .bind(recording.0)
-        .bind(track.0)
-        .bind(from_frame.map_or(0, i64::from))
-        .bind(to_frame.map_or(i64::MAX, i64::from))
-        .fetch_all(&self.pool)
-        .await?;
-        Ok(rows
-            .iter()
-            .map(point_from_row)
-            .collect::<Result<_, sqlx::Error>>()?)
+        .await
     }
 
     /// Every vehicle present in one frame, by track id. The frame index is named: without
@@ -307,29 +313,31 @@ impl Store {
         after: Option<i64>,
         limit: u32,
     ) -> Result<Vec<StoredPair>, StoreError> {
-        let rows = sqlx::query(
-            "SELECT p.* FROM pairs p \
-             WHERE p.id > ?1 \
-             AND (?2 IS NULL OR p.recording_id = ?2) \
-             AND (?3 IS NULL OR p.kind = ?3) \
-             AND (?4 IS NULL OR p.pet_s <= ?4) \
-             AND (?5 IS NULL OR EXISTS (SELECT 1 FROM tracks t \
-                  WHERE t.recording_id = p.recording_id AND t.track_id = p.first_through \
-                  AND t.maneuver = ?5)) \
-             ORDER BY p.id LIMIT ?6",
+        self.raw_rows(
+            concat!(
+                "SELECT ",
+                pair_columns!("p."),
+                " FROM pairs p \
+                 WHERE p.id > ?1 \
+                 AND (?2 IS NULL OR p.recording_id = ?2) \
+                 AND (?3 IS NULL OR p.kind = ?3) \
+                 AND (?4 IS NULL OR p.pet_s <= ?4) \
+                 AND (?5 IS NULL OR EXISTS (SELECT 1 FROM tracks t \
+                      WHERE t.recording_id = p.recording_id AND t.track_id = p.first_through \
+                      AND t.maneuver = ?5)) \
+                 ORDER BY p.id LIMIT ?6"
+            ),
+            &[
+                Bind::I64(after.unwrap_or(i64::MIN)),
+                Bind::opt_i64(filter.recording.map(|r| r.0)),
+                Bind::opt_text(filter.kind.map(|k| k.as_str())),
+                Bind::opt_f64(filter.max_pet_s),
+                Bind::opt_text(filter.first_through.map(|m| m.as_str())),
+                Bind::I64(i64::from(limit)),
+            ],
+            pair_from_raw,
         )
-        .bind(after.unwrap_or(i64::MIN))
-        .bind(filter.recording.map(|r| r.0))
-        .bind(filter.kind.map(|k| k.as_str()))
-        .bind(filter.max_pet_s)
-        .bind(filter.first_through.map(|m| m.as_str()))
-        .bind(i64::from(limit))
-        .fetch_all(&self.pool)
-        .await?;
-        Ok(rows
-            .iter()
-            .map(pair_from_row)
-            .collect::<Result<_, sqlx::Error>>()?)
+        .await
     }
 
     /// One pair, `None` when there is none with this id.
@@ -347,16 +355,43 @@ impl Store {
             .await
     }
 
-    /// A recording's points streamed in frame order (track order within a frame), for
-    /// exports that must not hold the recording in memory.
-    pub fn points_by_frame(
+    /// A recording's points in frames `from..to` (frame order, track order within a
+    /// frame), only the frames that are multiples of `frame_step` (1 = every frame),
+    /// which SQLite picks from the frame index before it reads the rows. Exports read a
+    /// recording window by window so as not to hold it in memory.
+    pub async fn points_in_frames(
         &self,
         recording: RecordingId,
-    ) -> BoxStream<'_, Result<TrackPoint, StoreError>> {
-        sqlx::query("SELECT * FROM track_points WHERE recording_id = ? ORDER BY frame, track_id")
-            .bind(recording.0)
-            .fetch(&self.pool)
-            .map(|row| Ok(point_from_row(&row?)?))
-            .boxed()
+        from: u32,
+        to: u32,
+        frame_step: u32,
+    ) -> Result<Vec<TrackPoint>, StoreError> {
+        self.raw_rows(
+            concat!(
+                "SELECT ",
+                point_columns!(""),
+                " FROM track_points INDEXED BY track_points_by_frame \
+                 WHERE recording_id = ? AND frame >= ? AND frame < ? AND frame % ? = 0 \
+                 ORDER BY frame, track_id"
+            ),
+            &[
+                Bind::I64(recording.0),
+                Bind::I64(from.into()),
+                Bind::I64(to.into()),
+                Bind::I64(frame_step.max(1).into()),
+            ],
+            point_from_raw,
+        )
+        .await
+    }
+
+    /// One past the last frame with a point in it (0 for a recording without points).
+    pub async fn frame_end(&self, recording: RecordingId) -> Result<u32, StoreError> {
+        let last: Option<i64> =
+            sqlx::query_scalar("SELECT max(frame) FROM track_points WHERE recording_id = ?")
+                .bind(recording.0)
+                .fetch_one(&self.pool)
+                .await?;
+        Ok(last.map_or(0, |f| f as u32 + 1))
     }
 }

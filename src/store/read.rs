@@ -1,5 +1,6 @@
 //! Reading recordings back: the list, and one recording whole.
 
+use super::raw::{Bind, point_columns, point_from_raw};
 use super::{Store, StoreError};
 use crate::dataset::{
     InteractionPair, Recording, RecordingMeta, RecordingSummary, RoadPosition, Track, TrackPoint,
@@ -89,15 +90,17 @@ impl Store {
             .map(track_from_row)
             .collect::<Result<Vec<_>, sqlx::Error>>()?;
 
-        let points = sqlx::query(
-            "SELECT * FROM track_points WHERE recording_id = ? ORDER BY track_id, frame",
-        )
-        .bind(id.0)
-        .fetch_all(&self.pool)
-        .await?
-        .iter()
-        .map(point_from_row)
-        .collect::<Result<Vec<_>, sqlx::Error>>()?;
+        let points = self
+            .raw_rows(
+                concat!(
+                    "SELECT ",
+                    point_columns!(""),
+                    " FROM track_points WHERE recording_id = ? ORDER BY track_id, frame"
+                ),
+                &[Bind::I64(id.0)],
+                point_from_raw,
+            )
+            .await?;
 
         let pairs = sqlx::query("SELECT * FROM pairs WHERE recording_id = ? ORDER BY id")
             .bind(id.0)

@@ -243,3 +243,86 @@ async fn deleting_a_recording_cascades() {
         Err(StoreError::RecordingNotFound(_))
     ));
 }
+
+#[tokio::test]
+async fn points_read_by_frame_window_and_step_match_the_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(&dir.path().join("w.db")).await.unwrap();
+    let rec = sample_recording("win");
+    let id = store.write_recording(&rec).await.unwrap();
+    assert_eq!(store.frame_end(id).await.unwrap(), 3);
+    let mut by_frame = rec.points.clone();
+    by_frame.sort_by_key(|p| (p.frame, p.track_id));
+    // Window by window, each frame once, in (frame, track) order.
+    let mut windows = Vec::new();
+    for from in 0..3 {
+        windows.extend(store.points_in_frames(id, from, from + 1, 1).await.unwrap());
+    }
+    assert_eq!(windows, by_frame);
+    assert_eq!(store.points_in_frames(id, 0, 3, 1).await.unwrap(), by_frame);
+    // Every second frame: frames 0 and 2.
+    let even: Vec<_> = by_frame
+        .iter()
+        .filter(|p| p.frame % 2 == 0)
+        .cloned()
+        .collect();
+    assert_eq!(store.points_in_frames(id, 0, 3, 2).await.unwrap(), even);
+    // One track's points within a frame range, and none for an unknown track.
+    let cut = store
+        .track_points(id, TrackId(1), Some(1), Some(2))
+        .await
+        .unwrap();
+    assert_eq!(cut, rec.points[1..3].to_vec());
+    assert!(
+        store
+            .track_points(id, TrackId(9), None, None)
+            .await
+            .unwrap()
+            .is_empty()
+    );
+    // A recording without points ends at frame 0.
+    assert_eq!(store.frame_end(RecordingId(999)).await.unwrap(), 0);
+}
+
+#[tokio::test]
+async fn raw_reads_report_sql_errors_and_bad_text() {
+    use super::raw::Bind;
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(&dir.path().join("e.db")).await.unwrap();
+    let bad = store
+        .raw_rows("SELECT nope FROM nowhere", &[], |r| Ok(r.i64(0)))
+        .await
+        .unwrap_err();
+    assert!(bad.to_string().contains("no such table"), "{bad}");
+    let range = store
+        .raw_rows("SELECT ?", &[Bind::I64(1), Bind::I64(2)], |r| Ok(r.i64(0)))
+        .await
+        .unwrap_err();
+    assert!(range.to_string().contains("binding"), "{range}");
+    let rows = store
+        .raw_rows(
+            "SELECT ?, ?, ?, ?",
+            &[Bind::I64(7), Bind::F64(2.5), Bind::Text("GS"), Bind::Null],
+            |r| {
+                Ok((
+                    r.i64(0),
+                    r.f64(1),
+                    r.opt_text(2)?.map(str::to_string),
+                    r.opt_f64(3),
+                ))
+            },
+        )
+        .await
+        .unwrap();
+    assert_eq!(rows, [(7, 2.5, Some("GS".to_string()), None)]);
+    // A text that names no maneuver is an error, not a guess.
+    let wrong = store
+        .raw_rows("SELECT 'XX'", &[], |r| {
+            r.parse::<Maneuver>(0, "tracks.maneuver")
+        })
+        .await
+        .unwrap_err();
+    assert!(wrong.to_string().contains("tracks.maneuver"), "{wrong}");
+    // The pool's connection is still good afterwards.
+    assert!(store.list_recordings().await.unwrap().is_empty());
+}

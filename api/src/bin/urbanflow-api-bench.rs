@@ -888,13 +888,24 @@ async fn send(
 // ---------------------------------------------------------------------------------------
 // Sanity check and load
 
-/// The rows of an answer: ours under `key`, Datasette's under `rows`.
+/// The rows of an answer: ours under `key` (a list of objects, or columns with their
+/// count in `n_points`, as a track's points come), Datasette's under `rows`.
 fn row_count(body: &[u8], key: &str) -> Result<usize> {
     let v: serde_json::Value = serde_json::from_slice(body).context("not JSON")?;
-    let rows = v
+    let value = v
         .get(key)
-        .and_then(|r| r.as_array())
-        .with_context(|| format!("no list {key:?} in the answer"))?;
+        .with_context(|| format!("no {key:?} in the answer"))?;
+    if let Some(n) = value.get("n_points").and_then(|n| n.as_u64()) {
+        let frames = value.get("frame").and_then(|f| f.as_array());
+        ensure!(
+            frames.map(Vec::len) == Some(n as usize),
+            "{key:?} has n_points {n} but not as many frames"
+        );
+        return Ok(n as usize);
+    }
+    let rows = value
+        .as_array()
+        .with_context(|| format!("{key:?} in the answer is not a list"))?;
     ensure!(
         rows.iter().all(|r| r.is_object()),
         "{key:?} is not a list of objects"

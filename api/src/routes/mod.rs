@@ -46,12 +46,40 @@ impl<'a> TrackOut<'a> {
     }
 }
 
-/// A track with its points.
-#[derive(Serialize)]
-pub struct TrackWithPoints<'a> {
-    #[serde(flatten)]
-    pub track: TrackOut<'a>,
-    pub points: &'a [TrackPoint],
+/// Appends the JSON object of a track with its points: the track's fields and
+/// `"points"`, the points as columns (see [`crate::points_json`]).
+pub fn write_track_with_points(
+    out: &mut Vec<u8>,
+    track: &TrackOut<'_>,
+    points: &[TrackPoint],
+) -> Result<(), ApiError> {
+    serde_json::to_writer(&mut *out, track).map_err(|e| ApiError::Internal(e.into()))?;
+    close_with_field(out, "points");
+    crate::points_json::write_point_columns(out, points);
+    out.push(b'}');
+    Ok(())
+}
+
+/// Reopens the JSON object just written to `out` (drops its closing brace) and starts a
+/// field `name`, for a value written after it without serde.
+pub fn close_with_field(out: &mut Vec<u8>, name: &str) {
+    debug_assert_eq!(out.last(), Some(&b'}'));
+    out.pop();
+    if out.last() != Some(&b'{') {
+        out.push(b',');
+    }
+    out.push(b'"');
+    out.extend_from_slice(name.as_bytes());
+    out.extend_from_slice(b"\":");
+}
+
+/// A JSON body written without serde as a response.
+pub fn json_bytes(body: Vec<u8>) -> Response {
+    (
+        [(axum::http::header::CONTENT_TYPE, "application/json")],
+        body,
+    )
+        .into_response()
 }
 
 /// The link to the page after one whose last key is `last`: the request's own query with

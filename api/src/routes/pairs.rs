@@ -1,7 +1,10 @@
 //! `GET /api/v1/pairs` (filtered, keyset-paged) and `GET /api/v1/pairs/{id}` (the pair
 //! with both vehicles' points over the interaction).
 
-use super::{TrackOut, TrackWithPoints, cacheable, next_link, split_page};
+use super::{
+    TrackOut, cacheable, close_with_field, json_bytes, next_link, split_page,
+    write_track_with_points,
+};
 use crate::AppState;
 use crate::error::ApiError;
 use crate::params::{Params, path_id};
@@ -88,13 +91,14 @@ struct Window {
     to_frame: u32,
 }
 
+/// A pair's detail but its vehicles, which follow as `"vehicles": [a, b]`, each a track
+/// with its points.
 #[derive(Serialize)]
-struct PairDetail<'a> {
+struct PairDetailHead<'a> {
     #[serde(flatten)]
     pair: PairOut<'a>,
     /// The frames both vehicles are in (their whole tracks when they never share one).
     window: Window,
-    vehicles: [TrackWithPoints<'a>; 2],
 }
 
 async fn one(
@@ -144,19 +148,17 @@ async fn one(
     };
     let pa = points(a.track_id).await?;
     let pb = points(b.track_id).await?;
-    let detail = PairDetail {
+    let mut out = Vec::new();
+    let head = PairDetailHead {
         pair: PairOut::new(&pair),
-        vehicles: [
-            TrackWithPoints {
-                track: TrackOut::new(rec, &a),
-                points: &pa,
-            },
-            TrackWithPoints {
-                track: TrackOut::new(rec, &b),
-                points: &pb,
-            },
-        ],
         window,
     };
-    Ok(cacheable(Json(detail)))
+    serde_json::to_writer(&mut out, &head).map_err(|e| ApiError::Internal(e.into()))?;
+    close_with_field(&mut out, "vehicles");
+    out.push(b'[');
+    write_track_with_points(&mut out, &TrackOut::new(rec, &a), &pa)?;
+    out.push(b',');
+    write_track_with_points(&mut out, &TrackOut::new(rec, &b), &pb)?;
+    out.extend_from_slice(b"]}");
+    Ok(cacheable(json_bytes(out)))
 }

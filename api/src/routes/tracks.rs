@@ -1,7 +1,7 @@
 //! `GET /api/v1/tracks/{id}`: one track by its database-wide id, with `?points=true` its
-//! smoothed points (road coordinates included), optionally within a frame range.
+//! smoothed points (road coordinates included) as columns, optionally within a frame range.
 
-use super::{TrackOut, TrackWithPoints};
+use super::{TrackOut, json_bytes, write_track_with_points};
 use crate::error::ApiError;
 use crate::params::{Params, path_id};
 use crate::{AppState, tagged};
@@ -48,11 +48,9 @@ async fn track(
         .ok_or_else(|| ApiError::NotFound(format!("track {raw} not found")))?;
     let body = if with_points {
         let points = state.store.track_points(rec, tid, from, to).await?;
-        Json(TrackWithPoints {
-            track: TrackOut::new(rec, &track),
-            points: &points,
-        })
-        .into_response()
+        let mut out = Vec::new();
+        write_track_with_points(&mut out, &TrackOut::new(rec, &track), &points)?;
+        json_bytes(out)
     } else {
         Json(TrackOut::new(rec, &track)).into_response()
     };
