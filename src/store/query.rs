@@ -7,9 +7,9 @@
 //! NULL and read `(? IS NULL OR column = ?)`.
 
 use super::raw::{
-    Bind, pair_columns, pair_from_raw, point_columns, point_from_raw, track_columns, track_from_raw,
+    Bind, POINT_COLUMN_COUNT, pair_columns, pair_from_raw, point_columns, point_from_raw,
+    track_columns, track_from_raw,
 };
-use super::read::point_from_row;
 use super::{Store, StoreError};
 use crate::dataset::{InteractionPair, RecordingMeta, Track, TrackPoint};
 use crate::types::{Maneuver, PairKind, RecordingId, TrackId, VehicleClass};
@@ -284,26 +284,25 @@ impl Store {
         recording: RecordingId,
         frame: u32,
     ) -> Result<Vec<FrameVehicle>, StoreError> {
-        let rows = sqlx::query(
-            "SELECT p.*, t.class, t.length_m, t.width_m, t.first_frame, t.last_frame, \
-             t.maneuver, t.entry_section, t.exit_section \
-             FROM track_points p INDEXED BY track_points_by_frame JOIN tracks t \
-             ON t.recording_id = p.recording_id AND t.track_id = p.track_id \
-             WHERE p.recording_id = ? AND p.frame = ? ORDER BY p.track_id",
-        )
-        .bind(recording.0)
-        .bind(i64::from(frame))
-        .fetch_all(&self.pool)
-        .await?;
-        Ok(rows
-            .iter()
-            .map(|r| {
+        self.raw_rows(
+            concat!(
+                "SELECT ",
+                point_columns!("p."),
+                ", ",
+                track_columns!("t."),
+                " FROM track_points p INDEXED BY track_points_by_frame JOIN tracks t \
+                 ON t.recording_id = p.recording_id AND t.track_id = p.track_id \
+                 WHERE p.recording_id = ? AND p.frame = ? ORDER BY p.track_id"
+            ),
+            &[Bind::I64(recording.0), Bind::I64(i64::from(frame))],
+            |r| {
                 Ok(FrameVehicle {
-                    track: track_from_row(r)?,
-                    point: point_from_row(r)?,
+                    point: point_from_raw(r)?,
+                    track: track_from_raw(&r.from_column(POINT_COLUMN_COUNT))?,
                 })
-            })
-            .collect::<Result<_, sqlx::Error>>()?)
+            },
+        )
+        .await
     }
 
     /// Up to `limit` pairs matching `filter`, by pair id, starting after pair `after`.

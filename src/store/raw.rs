@@ -43,25 +43,37 @@ impl<'a> Bind<'a> {
 }
 
 /// The current row of a statement being stepped.
+/// Column numbers count from `base`, so that a reader of one table's columns reads them
+/// wherever a join puts them ([`RawRow::from_column`]).
 pub(crate) struct RawRow<'s> {
     stmt: NonNull<ffi::sqlite3_stmt>,
+    base: c_int,
     _step: std::marker::PhantomData<&'s ()>,
 }
 
 impl RawRow<'_> {
+    /// The same row with column 0 at column `first`.
+    pub fn from_column(&self, first: c_int) -> RawRow<'_> {
+        RawRow {
+            stmt: self.stmt,
+            base: self.base + first,
+            _step: std::marker::PhantomData,
+        }
+    }
+
     fn null(&self, col: c_int) -> bool {
         // SAFETY: `stmt` is a live statement positioned on a row (see `raw_rows`).
-        unsafe { ffi::sqlite3_column_type(self.stmt.as_ptr(), col) == ffi::SQLITE_NULL }
+        unsafe { ffi::sqlite3_column_type(self.stmt.as_ptr(), self.base + col) == ffi::SQLITE_NULL }
     }
 
     pub fn i64(&self, col: c_int) -> i64 {
         // SAFETY: as above; an out-of-range column reads as 0.
-        unsafe { ffi::sqlite3_column_int64(self.stmt.as_ptr(), col) }
+        unsafe { ffi::sqlite3_column_int64(self.stmt.as_ptr(), self.base + col) }
     }
 
     pub fn f64(&self, col: c_int) -> f64 {
         // SAFETY: as above.
-        unsafe { ffi::sqlite3_column_double(self.stmt.as_ptr(), col) }
+        unsafe { ffi::sqlite3_column_double(self.stmt.as_ptr(), self.base + col) }
     }
 
     pub fn opt_i64(&self, col: c_int) -> Option<i64> {
@@ -80,8 +92,8 @@ impl RawRow<'_> {
         // SAFETY: as above; the text stays valid until the next step or column call on
         // this column, and the borrow of `self` ends before either.
         let bytes = unsafe {
-            let p = ffi::sqlite3_column_text(self.stmt.as_ptr(), col);
-            let n = ffi::sqlite3_column_bytes(self.stmt.as_ptr(), col);
+            let p = ffi::sqlite3_column_text(self.stmt.as_ptr(), self.base + col);
+            let n = ffi::sqlite3_column_bytes(self.stmt.as_ptr(), self.base + col);
             if p.is_null() {
                 &[][..]
             } else {
@@ -184,6 +196,9 @@ fn point_at(r: &RawRow<'_>) -> TrackPoint {
         interpolated: r.i64(13) != 0,
     }
 }
+
+/// How many columns [`point_columns!`] names: a join's next table starts there.
+pub(crate) const POINT_COLUMN_COUNT: c_int = 14;
 
 /// The columns of `tracks` that [`track_from_raw`] reads, in its order.
 macro_rules! track_columns {
@@ -353,6 +368,7 @@ impl Store {
             match unsafe { ffi::sqlite3_step(stmt.0.as_ptr()) } {
                 ffi::SQLITE_ROW => out.push(row(&RawRow {
                     stmt: stmt.0,
+                    base: 0,
                     _step: std::marker::PhantomData,
                 })?),
                 ffi::SQLITE_DONE => break,

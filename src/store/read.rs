@@ -2,10 +2,8 @@
 
 use super::raw::{Bind, point_columns, point_from_raw};
 use super::{Store, StoreError};
-use crate::dataset::{
-    InteractionPair, Recording, RecordingMeta, RecordingSummary, RoadPosition, Track, TrackPoint,
-};
-use crate::types::{LaneId, RecordingId, SectionId, TrackId};
+use crate::dataset::{InteractionPair, Recording, RecordingMeta, RecordingSummary, Track};
+use crate::types::{RecordingId, SectionId, TrackId};
 use sqlx::Row;
 
 /// Maps a text column to its enum, reporting a bad value as a decode error.
@@ -177,32 +175,5 @@ pub(super) fn pair_from_row(r: &sqlx::sqlite::SqliteRow) -> Result<InteractionPa
         conflict_y_m: r.try_get("conflict_y_m")?,
         first_through: TrackId(r.try_get("first_through")?),
         pet_s: r.try_get("pet_s")?,
-    })
-}
-
-/// One row of track_points as a point.
-pub fn point_from_row(r: &sqlx::sqlite::SqliteRow) -> Result<TrackPoint, sqlx::Error> {
-    let section: Option<i64> = r.try_get("section_id")?;
-    let road = match section {
-        Some(section) => Some(RoadPosition {
-            section_id: SectionId(section as u32),
-            lane_id: LaneId(r.try_get::<Option<i64>, _>("lane_id")?.unwrap_or(0) as u32),
-            s_m: r.try_get::<Option<f64>, _>("s_m")?.unwrap_or(0.0),
-            d_m: r.try_get::<Option<f64>, _>("d_m")?.unwrap_or(0.0),
-        }),
-        None => None,
-    };
-    Ok(TrackPoint {
-        track_id: TrackId(r.try_get("track_id")?),
-        frame: r.try_get::<i64, _>("frame")? as u32,
-        x_m: r.try_get("x_m")?,
-        y_m: r.try_get("y_m")?,
-        vx_mps: r.try_get("vx_mps")?,
-        vy_mps: r.try_get("vy_mps")?,
-        ax_mps2: r.try_get("ax_mps2")?,
-        ay_mps2: r.try_get("ay_mps2")?,
-        heading_rad: r.try_get("heading_rad")?,
-        road,
-        interpolated: r.try_get::<i64, _>("interpolated")? != 0,
     })
 }
