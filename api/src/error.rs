@@ -15,6 +15,10 @@ pub enum ApiError {
     BadRequest(String),
     #[error("internal error")]
     Internal(#[source] anyhow::Error),
+    /// Not an error: the client holds the answer already (its If-None-Match names this
+    /// ETag), so the handler stops early with a bare 304.
+    #[error("not modified")]
+    NotModified(axum::http::HeaderValue),
 }
 
 impl From<StoreError> for ApiError {
@@ -66,6 +70,9 @@ fn body(status: StatusCode, message: &str) -> Response {
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
+        if let ApiError::NotModified(etag) = self {
+            return (StatusCode::NOT_MODIFIED, [(header::ETAG, etag)]).into_response();
+        }
         let status = match &self {
             ApiError::NotFound(_) => StatusCode::NOT_FOUND,
             ApiError::BadRequest(_) => StatusCode::BAD_REQUEST,
@@ -73,6 +80,7 @@ impl IntoResponse for ApiError {
                 tracing::error!(error = format!("{e:#}"), "request failed");
                 StatusCode::INTERNAL_SERVER_ERROR
             }
+            ApiError::NotModified(_) => unreachable!("answered above"),
         };
         body(status, &self.to_string())
     }

@@ -131,12 +131,17 @@ pub fn not_modified(headers: &HeaderMap, etag: &HeaderValue) -> bool {
         })
 }
 
-/// `response` with its ETag (and cacheable), or a bare 304 when the client holds it
-/// already.
-pub fn tagged(headers: &HeaderMap, etag: HeaderValue, response: impl IntoResponse) -> Response {
+/// `etag`, or [`ApiError::NotModified`] (a bare 304) when the request's If-None-Match
+/// names it: a handler's early exit, `let etag = unless_held(&headers, etag)?;`.
+pub fn unless_held(headers: &HeaderMap, etag: HeaderValue) -> Result<HeaderValue, ApiError> {
     if not_modified(headers, &etag) {
-        return (StatusCode::NOT_MODIFIED, [(header::ETAG, etag)]).into_response();
+        return Err(ApiError::NotModified(etag));
     }
+    Ok(etag)
+}
+
+/// `response` with its ETag, marked for the cache.
+pub fn tagged(etag: HeaderValue, response: impl IntoResponse) -> Response {
     let mut r = response.into_response();
     r.headers_mut().insert(header::ETAG, etag);
     r.extensions_mut().insert(cache::Cacheable);

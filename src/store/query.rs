@@ -298,7 +298,7 @@ impl Store {
             |r| {
                 Ok(FrameVehicle {
                     point: point_from_raw(r)?,
-                    track: track_from_raw(&r.from_column(POINT_COLUMN_COUNT))?,
+                    track: track_from_raw(&r.columns_after(POINT_COLUMN_COUNT))?,
                 })
             },
         )

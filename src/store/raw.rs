@@ -44,7 +44,7 @@ impl<'a> Bind<'a> {
 
 /// The current row of a statement being stepped.
 /// Column numbers count from `base`, so that a reader of one table's columns reads them
-/// wherever a join puts them ([`RawRow::from_column`]).
+/// wherever a join puts them ([`RawRow::columns_after`]).
 pub(crate) struct RawRow<'s> {
     stmt: NonNull<ffi::sqlite3_stmt>,
     base: c_int,
@@ -53,7 +53,7 @@ pub(crate) struct RawRow<'s> {
 
 impl RawRow<'_> {
     /// The same row with column 0 at column `first`.
-    pub fn from_column(&self, first: c_int) -> RawRow<'_> {
+    pub fn columns_after(&self, first: c_int) -> RawRow<'_> {
         RawRow {
             stmt: self.stmt,
             base: self.base + first,

@@ -5,7 +5,7 @@
 
 use crate::error::ApiError;
 use crate::params::{Params, path_id};
-use crate::{AppState, tagged};
+use crate::{AppState, tagged, unless_held};
 use axum::Router;
 use axum::body::{Body, Bytes};
 use axum::extract::{Path, State};
@@ -40,12 +40,9 @@ async fn one(
     let id = RecordingId(path_id("recording id", &id)?);
     let format = format_of(&format)?;
     Params::parse(uri.query())?.finish()?;
-    let etag = state.recording_etag(id).await?;
-    if crate::not_modified(&headers, &etag) {
-        return Ok(tagged(&headers, etag, ()));
-    }
+    let etag = unless_held(&headers, state.recording_etag(id).await?)?;
     let response = stream(&state, vec![id], format)?;
-    Ok(tagged(&headers, etag, response))
+    Ok(tagged(etag, response))
 }
 
 async fn dataset(

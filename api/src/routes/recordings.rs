@@ -4,7 +4,7 @@
 use super::{TrackOut, cacheable, next_link, split_page};
 use crate::error::ApiError;
 use crate::params::{Params, path_id};
-use crate::{AppState, tagged};
+use crate::{AppState, tagged, unless_held};
 use axum::extract::{Path, State};
 use axum::http::{HeaderMap, Uri};
 use axum::response::Response;
@@ -39,10 +39,7 @@ async fn one(
 ) -> Result<Response, ApiError> {
     let id = RecordingId(path_id("recording id", &id)?);
     Params::parse(uri.query())?.finish()?;
-    let etag = state.recording_etag(id).await?;
-    if crate::not_modified(&headers, &etag) {
-        return Ok(tagged(&headers, etag, ()));
-    }
+    let etag = unless_held(&headers, state.recording_etag(id).await?)?;
     let o = state.store.recording_overview(id).await?;
     let m = &o.meta;
     let body = serde_json::json!({
@@ -66,7 +63,7 @@ async fn one(
         "tool_version": m.tool_version,
         "config": m.config,
     });
-    Ok(tagged(&headers, etag, Json(body)))
+    Ok(tagged(etag, Json(body)))
 }
 
 #[derive(Serialize)]
@@ -95,10 +92,7 @@ async fn tracks(
     let limit = p.limit()?;
     let after = p.get::<i64>("after", "a track id (the last id of the previous page)")?;
     p.finish()?;
-    let etag = state.recording_etag(id).await?;
-    if crate::not_modified(&headers, &etag) {
-        return Ok(tagged(&headers, etag, ()));
-    }
+    let etag = unless_held(&headers, state.recording_etag(id).await?)?;
     let rows = state
         .store
         .tracks_page(id, &filter, after.map(TrackId), limit + 1)
@@ -110,7 +104,7 @@ async fn tracks(
         tracks: rows.iter().map(|t| TrackOut::new(id, t)).collect(),
         next: next_link(&uri, last),
     };
-    Ok(tagged(&headers, etag, Json(page)))
+    Ok(tagged(etag, Json(page)))
 }
 
 #[derive(Serialize)]
@@ -144,10 +138,7 @@ async fn frame(
             rec.n_frames.saturating_sub(1)
         )));
     }
-    let etag = rec.etag;
-    if crate::not_modified(&headers, &etag) {
-        return Ok(tagged(&headers, etag, ()));
-    }
+    let etag = unless_held(&headers, rec.etag)?;
     let frame = frame as u32;
     let vehicles = state.store.frame_vehicles(id, frame).await?;
     let out = FrameOut {
@@ -162,5 +153,5 @@ async fn frame(
             })
             .collect(),
     };
-    Ok(tagged(&headers, etag, Json(out)))
+    Ok(tagged(etag, Json(out)))
 }

@@ -4,7 +4,7 @@
 use super::{TrackOut, json_bytes, write_track_with_points};
 use crate::error::ApiError;
 use crate::params::{Params, path_id};
-use crate::{AppState, tagged};
+use crate::{AppState, tagged, unless_held};
 use axum::extract::{Path, State};
 use axum::http::{HeaderMap, Uri};
 use axum::response::{IntoResponse, Response};
@@ -38,9 +38,7 @@ async fn track(
         .recording_etag(rec)
         .await
         .map_err(|_| ApiError::NotFound(format!("track {raw} not found")))?;
-    if crate::not_modified(&headers, &etag) {
-        return Ok(tagged(&headers, etag, ()));
-    }
+    let etag = unless_held(&headers, etag)?;
     let track = state
         .store
         .track(rec, tid)
@@ -54,5 +52,5 @@ async fn track(
     } else {
         Json(TrackOut::new(rec, &track)).into_response()
     };
-    Ok(tagged(&headers, etag, body))
+    Ok(tagged(etag, body))
 }
