@@ -1,17 +1,23 @@
 #!/usr/bin/env bash
 # Installs what UrbanFlow needs on a fresh Debian 12 machine, idempotently, from the
-# package registries only: Debian's OpenCV, clang and FFmpeg libraries; the ONNX Runtime
-# shared library out of the PyPI wheel into .cache/onnxruntime/; the OpenAPI validator
-# into .cache/venv/; then builds the workspace. Safe to run again: each step is skipped
-# when already done.
+# package registries only: Debian's OpenCV, clang and FFmpeg libraries and Chromium (the
+# viewer's browser tests); the ONNX Runtime shared library out of the PyPI wheel into
+# .cache/onnxruntime/; the OpenAPI validator into .cache/venv/; the viewer's npm
+# packages (uPlot, embedded in urbanflow-api; playwright-core for the tests) into
+# api/web/node_modules/; then builds the workspace. Safe to run again: each step is
+# skipped when already done.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 ORT_VERSION=1.31.1
 ORT_DIR=.cache/onnxruntime
-APT_PACKAGES=(libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config python3-pip python3-venv unzip)
+APT_PACKAGES=(libopencv-dev libopencv-contrib-dev clang libclang-dev pkg-config python3-pip python3-venv unzip chromium fonts-dejavu-core)
 
 log() { printf '[setup] %s\n' "$*" >&2; }
+
+# Node.js and npm for the viewer, from Debian unless the machine has them already (e.g.
+# from NodeSource, whose nodejs package would conflict with Debian's npm).
+command -v npm >/dev/null 2>&1 || APT_PACKAGES+=(nodejs npm)
 
 missing=()
 for p in "${APT_PACKAGES[@]}"; do
@@ -48,6 +54,17 @@ if [ ! -x "$VENV/bin/openapi-spec-validator" ]; then
   "$VENV/bin/pip" install --quiet --disable-pip-version-check "openapi-spec-validator==0.7.*"
 else
   log "openapi-spec-validator present in $VENV"
+fi
+
+# The viewer's packages, at the versions package-lock.json pins (build.rs of urbanflow-api
+# embeds uPlot from there).
+WEB=api/web
+if [ ! -f "$WEB/node_modules/.package-lock.json" ] || ! cmp -s "$WEB/package-lock.json" "$WEB/node_modules/.urbanflow-lock"; then
+  log "installing the viewer's npm packages into $WEB/node_modules"
+  (cd "$WEB" && npm ci --no-audit --no-fund --loglevel=error)
+  cp "$WEB/package-lock.json" "$WEB/node_modules/.urbanflow-lock"
+else
+  log "viewer npm packages present in $WEB/node_modules"
 fi
 
 log "building the workspace (dev profile, dependencies optimised)"

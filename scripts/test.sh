@@ -4,4 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-exec cargo test --workspace --all-targets --quiet "$@"
+cargo test --workspace --all-targets --quiet "$@"
+# The viewer in headless Chromium against a server on a synthetic recording
+# (screenshots in target/viewer-screenshots/).
+(cd api/web && node --test tests/)

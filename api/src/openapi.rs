@@ -53,6 +53,8 @@ pub enum Answer {
     Json(&'static str),
     /// A download: one CSV or a zip, by format.
     Download,
+    /// A PNG image.
+    Png,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -167,6 +169,14 @@ pub const OPERATIONS: &[Operation] = &[
         summary: "Every vehicle's state in one frame.",
         params: &[RECORDING, path("frame", "Frame number from 0.")],
         answer: Answer::Json("Frame"),
+        etag: true,
+    },
+    Operation {
+        path: "/api/v1/recordings/{id}/background.png",
+        id: "getBackground",
+        summary: "The recording's background: the empty scene in reference-frame pixels, which trajectories are drawn on.",
+        params: &[RECORDING],
+        answer: Answer::Png,
         etag: true,
     },
     Operation {
@@ -300,6 +310,10 @@ fn operation(op: &Operation) -> Value {
         Answer::Json(schema) => json!({
             "description": "OK",
             "content": {"application/json": {"schema": {"$ref": format!("#/components/schemas/{schema}")}}},
+        }),
+        Answer::Png => json!({
+            "description": "A PNG image.",
+            "content": {"image/png": {"schema": {"type": "string", "contentMediaType": "image/png"}}},
         }),
         Answer::Download => json!({
             "description": "The export, streamed (Content-Disposition names the file).",

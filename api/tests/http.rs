@@ -926,3 +926,50 @@ async fn cached_answers_equal_fresh_ones_until_the_recordings_change() {
     assert_eq!(list["recordings"].as_array().unwrap().len(), 3);
     watcher.abort();
 }
+
+#[tokio::test]
+async fn the_viewer_and_its_background_are_served() {
+    let f = fixture().await;
+    let mut n = 0;
+    for path in urbanflow_api::routes::viewer::asset_paths() {
+        let a = get(&f.state, path).await;
+        assert_eq!(a.status, StatusCode::OK, "{path}");
+        assert!(a.bytes.len() > 100, "{path} is {} bytes", a.bytes.len());
+        let kind = a.headers[header::CONTENT_TYPE]
+            .to_str()
+            .unwrap()
+            .to_string();
+        let want = match path.rsplit('.').next() {
+            Some("js") => "text/javascript",
+            Some("css") => "text/css",
+            _ => "text/html",
+        };
+        assert!(kind.starts_with(want), "{path}: {kind}");
+        n += 1;
+    }
+    assert_eq!(n, 5);
+    let page = String::from_utf8(get(&f.state, "/").await.bytes).unwrap();
+    for asset in [
+        "/viewer/app.js",
+        "/viewer/uPlot.iife.min.js",
+        "/viewer/style.css",
+    ] {
+        assert!(page.contains(asset), "the page loads {asset}");
+    }
+    let id = f.ids[0];
+    let a = get(&f.state, &format!("/api/v1/recordings/{id}/background.png")).await;
+    assert_eq!(a.status, StatusCode::OK);
+    assert_eq!(a.headers[header::CONTENT_TYPE], "image/png");
+    assert_eq!(a.bytes, b"\x89PNG fake");
+    std::fs::remove_file(
+        f.state
+            .data_dir
+            .join(format!("recording={id}/background.png")),
+    )
+    .unwrap();
+    let gone = get(&f.state, &format!("/api/v1/recordings/{id}/background.png")).await;
+    assert_eq!(gone.status, StatusCode::NOT_FOUND);
+    assert_eq!(gone.json()["error"]["code"], "not_found");
+    let none = get(&f.state, "/api/v1/recordings/999/background.png").await;
+    assert_eq!(none.status, StatusCode::NOT_FOUND);
+}

@@ -87,6 +87,9 @@ pub async fn build(
                 "scenario": opts.scenario,
                 "seed": seed,
                 "seconds": opts.seconds,
+                // As the worker stores it: the viewer draws its sections and lanes, the
+                // inD export names its lanes from it.
+                "site_model": &site,
             }),
         };
         let rec = urbanflow::oracle::recording_from_truth(&report.truth, &site, identity);

@@ -5,6 +5,7 @@ mod health;
 mod pairs;
 mod recordings;
 mod tracks;
+pub mod viewer;
 
 use crate::AppState;
 use crate::error::ApiError;
@@ -23,6 +24,7 @@ pub fn router() -> Router<AppState> {
         .merge(pairs::router())
         .merge(export::router())
         .merge(crate::openapi::router())
+        .merge(viewer::router())
         .fallback(|| async { ApiError::NotFound("no such endpoint".into()) })
 }
 

@@ -1,5 +1,5 @@
 //! `GET /api/v1/recordings`, `/recordings/{id}`, `/recordings/{id}/tracks` and
-//! `/recordings/{id}/frames/{frame}`.
+//! `/recordings/{id}/frames/{frame}` and `/recordings/{id}/background.png`.
 
 use super::{TrackOut, cacheable, next_link, split_page};
 use crate::error::ApiError;
@@ -21,6 +21,33 @@ pub fn router() -> Router<AppState> {
         .route("/api/v1/recordings/{id}", get(one))
         .route("/api/v1/recordings/{id}/tracks", get(tracks))
         .route("/api/v1/recordings/{id}/frames/{frame}", get(frame))
+        .route("/api/v1/recordings/{id}/background.png", get(background))
+}
+
+/// The recording's background (the empty scene in reference-frame pixels, as the ingest
+/// wrote it): what the viewer draws the trajectories on.
+async fn background(
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+    uri: Uri,
+) -> Result<Response, ApiError> {
+    let id = RecordingId(path_id("recording id", &id)?);
+    Params::parse(uri.query())?.finish()?;
+    let etag = unless_held(&headers, state.recording_etag(id).await?)?;
+    let path = state
+        .data_dir
+        .join(format!("recording={}/background.png", id.0));
+    let png = tokio::fs::read(&path).await.map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => ApiError::NotFound(format!(
+            "recording {id} has no background image on this server (its ingest files are missing)"
+        )),
+        _ => ApiError::Internal(anyhow::anyhow!("reading {}: {e}", path.display())),
+    })?;
+    Ok(tagged(
+        etag,
+        ([(axum::http::header::CONTENT_TYPE, "image/png")], png),
+    ))
 }
 
 async fn list(State(state): State<AppState>, uri: Uri) -> Result<Response, ApiError> {
