@@ -16,7 +16,8 @@ fi
 ./target/debug/urbanflow-ingest run "$OUT/video.mp4" --site "$OUT/site.json" --db "$DB" --data-dir data
 ./target/debug/urbanflow db info --db "$DB"
 if [ -z "${URBANFLOW_DEMO_NO_SERVE:-}" ]; then
-  echo "serving $DB (Ctrl-C stops): try http://127.0.0.1:8080/api/v1/recordings/1/tracks?maneuver=TL"
+  echo "serving $DB (Ctrl-C stops): the viewer is http://127.0.0.1:8080/"
+  echo "  the API: http://127.0.0.1:8080/api/v1/recordings/1/tracks?maneuver=TL"
   echo "  and http://127.0.0.1:8080/api/v1/recordings/1/export/ngsim"
   exec ./target/debug/urbanflow-api --db "$DB" --data-dir data --listen 127.0.0.1:8080
 fi
