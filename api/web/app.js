@@ -249,36 +249,72 @@ function drawPaths(ctx, tracks, scale) {
   ctx.restore();
 }
 
-// Every vehicle present at `frame` as an oriented box with its id.
+// Above this many vehicles on screen only the selected one is labelled (text is the
+// dearest thing a canvas draws).
+const MAX_LABELS = 150;
+
+// Every vehicle present at `frame` as an oriented box with its id. The boxes go into one
+// path per colour (filled once), one path of outlines and one of fronts, so a frame costs
+// a few canvas calls whatever the number of vehicles.
 function drawVehicles(ctx, rec, tracks, frame, scale) {
   ctx.clearRect(0, 0, ctx.canvas.width, ctx.canvas.height);
   const k = 1 / rec.m_per_px;
-  ctx.save();
-  ctx.font = `${Math.round(11 * scale)}px system-ui, sans-serif`;
-  ctx.textBaseline = 'bottom';
+  const bodies = new Map();
+  const outlines = new Path2D(), fronts = new Path2D();
   const shown = [];
+  const labels = [];
+  let selectedBox = null;
+  const quad = (path, pts) => {
+    path.moveTo(pts[0], pts[1]);
+    path.lineTo(pts[2], pts[3]);
+    path.lineTo(pts[4], pts[5]);
+    path.lineTo(pts[6], pts[7]);
+    path.closePath();
+  };
   for (const t of tracks) {
     if (!passes(t)) continue;
     const i = indexAt(t, frame);
     if (i < 0) continue;
     shown.push(t.id);
     const x = t.px[i], y = t.py[i];
-    ctx.save();
-    ctx.translate(x, y);
-    ctx.rotate(-t.heading[i]);
-    const L = t.length_m * k, W = t.width_m * k;
-    ctx.fillStyle = COLORS[t.m] || COLORS.none;
-    ctx.globalAlpha = 0.85;
-    ctx.fillRect(-L / 2, -W / 2, L, W);
-    ctx.globalAlpha = 1;
-    ctx.lineWidth = viewer.selected === t.id ? 3 * scale : 1;
-    ctx.strokeStyle = viewer.selected === t.id ? SELECT_COLOR : '#111';
-    ctx.strokeRect(-L / 2, -W / 2, L, W);
-    ctx.fillStyle = '#fff';
-    ctx.fillRect(L / 2 - Math.max(1, L * 0.12), -W / 2, Math.max(1, L * 0.12), W); // the front
-    ctx.restore();
-    ctx.fillStyle = '#fff';
-    ctx.fillText(String(t.track_id), x + 0.6 * W, y - 0.6 * W);
+    // Image y points down: the world heading turns the other way.
+    const c = Math.cos(-t.heading[i]), s = Math.sin(-t.heading[i]);
+    const hl = (t.length_m * k) / 2, hw = (t.width_m * k) / 2;
+    const corner = (a, b) => [x + a * c - b * s, y + a * s + b * c];
+    const box = [...corner(hl, -hw), ...corner(hl, hw), ...corner(-hl, hw), ...corner(-hl, -hw)];
+    const color = COLORS[t.m] || COLORS.none;
+    if (!bodies.has(color)) bodies.set(color, new Path2D());
+    quad(bodies.get(color), box);
+    quad(outlines, box);
+    const f = Math.max(1, 0.24 * hl); // the front strip: 12 % of the length, at least 1 px
+    quad(fronts, [...corner(hl, -hw), ...corner(hl, hw), ...corner(hl - f, hw), ...corner(hl - f, -hw)]);
+    if (viewer.selected === t.id) selectedBox = box;
+    labels.push([t, x + 0.6 * hw * 2, y - 0.6 * hw * 2]);
+  }
+  ctx.save();
+  ctx.globalAlpha = 0.85;
+  for (const [color, path] of bodies) {
+    ctx.fillStyle = color;
+    ctx.fill(path);
+  }
+  ctx.globalAlpha = 1;
+  ctx.fillStyle = '#fff';
+  ctx.fill(fronts);
+  ctx.lineWidth = 1;
+  ctx.strokeStyle = '#111';
+  ctx.stroke(outlines);
+  if (selectedBox) {
+    const p = new Path2D();
+    quad(p, selectedBox);
+    ctx.lineWidth = 3 * scale;
+    ctx.strokeStyle = SELECT_COLOR;
+    ctx.stroke(p);
+  }
+  ctx.font = `${Math.round(11 * scale)}px system-ui, sans-serif`;
+  ctx.textBaseline = 'bottom';
+  ctx.fillStyle = '#fff';
+  for (const [t, lx, ly] of labels) {
+    if (labels.length <= MAX_LABELS || viewer.selected === t.id) ctx.fillText(String(t.track_id), lx, ly);
   }
   if (viewer.pair) {
     const [cx, cy] = viewer.pair.conflictPx;
