@@ -19,6 +19,7 @@ pub mod export;
 pub mod geometry;
 pub mod labels;
 pub mod oracle;
+pub mod predict;
 pub mod rng;
 pub mod site;
 pub mod store;

@@ -208,3 +208,35 @@ fn export_writes_the_format_files_or_says_what_is_missing() {
     let err = fails(export("csv", &dir.path().join("x"), &["--recording", "9"]));
     assert!(err.contains("recording 9 not found"), "{err}");
 }
+
+#[test]
+fn evaluate_prediction_needs_pairs_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("e.db");
+    succeeds(urbanflow([
+        OsStr::new("db"),
+        "migrate".as_ref(),
+        "--db".as_ref(),
+        db.as_os_str(),
+    ]));
+    let err = fails(urbanflow([
+        OsStr::new("evaluate-prediction"),
+        "--db".as_ref(),
+        db.as_os_str(),
+    ]));
+    assert!(err.contains("no held-out samples"), "{err}");
+    let err = fails(urbanflow([
+        OsStr::new("evaluate-prediction"),
+        "--db".as_ref(),
+        dir.path().join("absent.db").as_os_str(),
+    ]));
+    assert!(err.contains("absent.db"), "{err}");
+    let err = fails(urbanflow([
+        OsStr::new("evaluate-prediction"),
+        "--db".as_ref(),
+        db.as_os_str(),
+        "--history-s".as_ref(),
+        "0.1".as_ref(),
+    ]));
+    assert!(err.contains("--history-s"), "{err}");
+}

@@ -1,5 +1,5 @@
 //! `urbanflow`: offline dataset tools (database maintenance, ground-truth inspection,
-//! exports to the benchmark formats; train and evaluate arrive with their stages).
+//! exports to the benchmark formats, the prediction baselines' evaluation).
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -39,6 +39,20 @@ enum Command {
         /// Folder the files are written into (created when missing).
         #[arg(long)]
         out: PathBuf,
+    },
+    /// Trajectory prediction on the stored pairs: every variant's errors on held-out
+    /// recordings (ADE / FDE at 1, 2, 3 s, MSE), as the paper's Table III.
+    EvaluatePrediction {
+        #[arg(long, default_value = "data/urbanflow.db")]
+        db: PathBuf,
+        /// Every n-th recording (by id) is held out for testing.
+        #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(2..))]
+        test_every: u32,
+        /// Seconds of history a sample sees (at 10 Hz).
+        #[arg(long, default_value_t = 2.0)]
+        history_s: f64,
+        #[arg(long)]
+        json: bool,
     },
     /// Ground-truth folders of synthetic recordings.
     Truth {
@@ -156,6 +170,39 @@ fn run(cli: Cli) -> Result<()> {
                 started.elapsed().as_secs_f64()
             );
             store.close().await;
+            anyhow::Ok(())
+        }),
+        Command::EvaluatePrediction {
+            db,
+            test_every,
+            history_s,
+            json,
+        } => async_io::block_on(async {
+            anyhow::ensure!(
+                (0.5..=10.0).contains(&history_s),
+                "--history-s must be between 0.5 and 10 s, got {history_s}"
+            );
+            use urbanflow::predict::{SampleConfig, evaluate};
+            let store = Store::open_read_only(&db).await?;
+            let cfg = SampleConfig {
+                history_s,
+                ..SampleConfig::default()
+            };
+            let sets = evaluate::sample_sets(&store, &cfg, test_every as usize).await?;
+            store.close().await;
+            anyhow::ensure!(
+                !sets.test.is_empty(),
+                "no held-out samples: the database needs recordings with interacting pairs \
+                 ({} for training, {} held out)",
+                sets.train.len(),
+                sets.test.len()
+            );
+            let report = evaluate::report(&sets, &cfg);
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print!("{}", evaluate::format_table(&report));
+            }
             anyhow::Ok(())
         }),
         Command::Truth {
