@@ -51,6 +51,15 @@ enum Command {
         /// Seconds of history a sample sees (at 10 Hz).
         #[arg(long, default_value_t = 2.0)]
         history_s: f64,
+        /// Seed of the intention network's training (the same seed, the same model).
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// Training epochs of the intention network.
+        #[arg(long, default_value_t = 20)]
+        epochs: usize,
+        /// Skip training and scoring the intention network.
+        #[arg(long)]
+        no_intention: bool,
         #[arg(long)]
         json: bool,
     },
@@ -176,6 +185,9 @@ fn run(cli: Cli) -> Result<()> {
             db,
             test_every,
             history_s,
+            seed,
+            epochs,
+            no_intention,
             json,
         } => async_io::block_on(async {
             anyhow::ensure!(
@@ -197,7 +209,13 @@ fn run(cli: Cli) -> Result<()> {
                 sets.train.len(),
                 sets.test.len()
             );
-            let report = evaluate::report(&sets, &cfg);
+            let intention =
+                (!no_intention).then(|| urbanflow::predict::intent::IntentTrainConfig {
+                    seed,
+                    epochs,
+                    ..Default::default()
+                });
+            let report = evaluate::report(&sets, &cfg, intention.as_ref());
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {

@@ -5,6 +5,7 @@
 
 pub mod baselines;
 pub mod evaluate;
+pub mod intent;
 pub mod metrics;
 pub mod samples;
 
