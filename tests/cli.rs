@@ -48,7 +48,7 @@ fn migrate_then_info() {
         db,
     ]));
     let v: serde_json::Value = serde_json::from_slice(&stdout).unwrap();
-    assert_eq!(v["schema_version"], 2);
+    assert_eq!(v["schema_version"], 3);
     assert_eq!(v["recordings"].as_array().unwrap().len(), 0);
 }
 

@@ -43,6 +43,8 @@ pub struct AppState {
     known: Arc<Mutex<HashMap<i64, Known>>>,
     /// Answers kept in memory.
     pub cache: Arc<cache::ResponseCache>,
+    /// The prediction model (the newest in the database).
+    pub models: Arc<routes::predict::ModelSlot>,
 }
 
 /// The response cache's default budget.
@@ -60,6 +62,7 @@ impl AppState {
             data_dir,
             known: Arc::default(),
             cache: Arc::new(cache::ResponseCache::new(cache_bytes)),
+            models: Arc::default(),
         }
     }
 

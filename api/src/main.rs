@@ -49,6 +49,12 @@ async fn run(cli: Cli) -> Result<()> {
         "UrbanFlow API on http://{addr}/api/v1/recordings (OpenAPI: http://{addr}/api/openapi.json)"
     );
     let state = AppState::with_cache(store, cli.data_dir, cli.cache_mib * 1024 * 1024);
+    // The newest prediction model, now rather than at the first request; without one the
+    // prediction endpoints answer 503 until `urbanflow train` records one.
+    match state.models.current(&state.store).await {
+        Ok(m) => tracing::info!(model = %m.meta.version, "prediction model ready"),
+        Err(e) => tracing::warn!(reason = %e, "no prediction model"),
+    }
     tokio::spawn(urbanflow_api::cache::watch_generation(state.clone()));
     axum::serve(listener, app(state))
         .with_graceful_shutdown(async {

@@ -1,5 +1,5 @@
 //! `urbanflow`: offline dataset tools (database maintenance, ground-truth inspection,
-//! exports to the benchmark formats, the prediction baselines' evaluation).
+//! exports to the benchmark formats, training and evaluating the prediction networks).
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -40,26 +40,46 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Trajectory prediction on the stored pairs: every variant's errors on held-out
-    /// recordings (ADE / FDE at 1, 2, 3 s, MSE), as the paper's Table III.
+    /// Train the prediction networks (intention, and the three trajectory variants) on
+    /// the stored pairs, every n-th recording held out; write a versioned model file
+    /// into --out and record it in the database.
+    Train {
+        #[arg(long, default_value = "data/urbanflow.db")]
+        db: PathBuf,
+        /// Folder of model files (created when missing).
+        #[arg(long, default_value = "data/models")]
+        out: PathBuf,
+        #[command(flatten)]
+        samples: SampleArgs,
+        /// Seed of every network's training (the same seed, the same model).
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// Training epochs of each network.
+        #[arg(long, default_value_t = 20)]
+        epochs: usize,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Prediction on the held-out recordings' pairs: every trajectory variant's and the
+    /// baselines' errors (ADE / FDE at 1, 2, 3 s, MSE) as the paper's Table III, and the
+    /// intention network's direction and yield accuracy by distance and calibration.
     EvaluatePrediction {
         #[arg(long, default_value = "data/urbanflow.db")]
         db: PathBuf,
-        /// Every n-th recording (by id) is held out for testing.
-        #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(2..))]
-        test_every: u32,
-        /// Seconds of history a sample sees (at 10 Hz).
-        #[arg(long, default_value_t = 2.0)]
-        history_s: f64,
-        /// Seed of the intention network's training (the same seed, the same model).
+        /// A model file, or a folder whose newest model file is used; without it, the
+        /// newest model recorded in the database; without one, the baselines only.
+        #[arg(long)]
+        models: Option<PathBuf>,
+        /// Train the networks here instead of loading them (nothing is saved).
+        #[arg(long, conflicts_with = "models")]
+        train: bool,
+        #[command(flatten)]
+        samples: SampleArgs,
+        /// With --train: the seed and epochs.
         #[arg(long, default_value_t = 7)]
         seed: u64,
-        /// Training epochs of the intention network.
         #[arg(long, default_value_t = 20)]
         epochs: usize,
-        /// Skip training and scoring the intention network.
-        #[arg(long)]
-        no_intention: bool,
         #[arg(long)]
         json: bool,
     },
@@ -68,6 +88,32 @@ enum Command {
         #[command(subcommand)]
         command: TruthCommand,
     },
+}
+
+/// How samples are cut and split.
+#[derive(clap::Args)]
+struct SampleArgs {
+    /// Every n-th recording (by id) is held out for testing (a loaded model's own split
+    /// is used instead).
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(2..))]
+    test_every: u32,
+    /// Seconds of history a sample sees (at 10 Hz), 1 to 2 as the paper.
+    #[arg(long, default_value_t = 2.0)]
+    history_s: f64,
+}
+
+impl SampleArgs {
+    fn config(&self) -> Result<urbanflow::predict::SampleConfig> {
+        anyhow::ensure!(
+            (0.5..=10.0).contains(&self.history_s),
+            "--history-s must be between 0.5 and 10 s, got {}",
+            self.history_s
+        );
+        Ok(urbanflow::predict::SampleConfig {
+            history_s: self.history_s,
+            ..Default::default()
+        })
+    }
 }
 
 #[derive(Subcommand)]
@@ -98,6 +144,14 @@ enum TruthCommand {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    // Logs (a training's progress) on stderr; RUST_LOG overrides the level.
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .init();
     match run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
@@ -181,26 +235,73 @@ fn run(cli: Cli) -> Result<()> {
             store.close().await;
             anyhow::Ok(())
         }),
-        Command::EvaluatePrediction {
+        Command::Train {
             db,
-            test_every,
-            history_s,
+            out,
+            samples,
             seed,
             epochs,
-            no_intention,
             json,
         } => async_io::block_on(async {
-            anyhow::ensure!(
-                (0.5..=10.0).contains(&history_s),
-                "--history-s must be between 0.5 and 10 s, got {history_s}"
-            );
-            use urbanflow::predict::{SampleConfig, evaluate};
+            use urbanflow::predict::{evaluate, training};
+            let cfg = samples.config()?;
+            anyhow::ensure!(epochs >= 1, "--epochs must be at least 1");
+            let store = Store::open(&db).await?;
+            let t = training::train_and_record(
+                &store,
+                &out,
+                &cfg,
+                samples.test_every as usize,
+                &evaluate::TrainConfig::with(seed, epochs),
+            )
+            .await?;
+            store.close().await;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&t.meta)?);
+            } else {
+                print!("{}", evaluate::format_table(&t.report));
+                println!(
+                    "model {} written to {} and recorded in {} (id {})",
+                    t.meta.version,
+                    t.path.display(),
+                    db.display(),
+                    t.model_id
+                );
+            }
+            anyhow::Ok(())
+        }),
+        Command::EvaluatePrediction {
+            db,
+            models,
+            train,
+            samples,
+            seed,
+            epochs,
+            json,
+        } => async_io::block_on(async {
+            use urbanflow::predict::{bundle, evaluate};
+            let mut cfg = samples.config()?;
+            let mut test_every = samples.test_every as usize;
             let store = Store::open_read_only(&db).await?;
-            let cfg = SampleConfig {
-                history_s,
-                ..SampleConfig::default()
+            let loaded = match &models {
+                Some(path) => Some(bundle::read(path)?),
+                None if train => None,
+                None => match store.newest_model().await? {
+                    Some((row, bytes)) => Some(bundle::from_bytes(
+                        &bytes,
+                        &format!("model {} in {}", row.version, db.display()),
+                    )?),
+                    None => None,
+                },
             };
-            let sets = evaluate::sample_sets(&store, &cfg, test_every as usize).await?;
+            if let Some(b) = &loaded {
+                // A model is scored on the recordings it was not trained on, cut as it
+                // was trained.
+                cfg = b.meta.sample.config();
+                test_every = b.meta.sample.test_every;
+                eprintln!("model {} ({} training recordings)", b.meta.version, b.meta.train_recordings.len());
+            }
+            let sets = evaluate::sample_sets(&store, &cfg, test_every).await?;
             store.close().await;
             anyhow::ensure!(
                 !sets.test.is_empty(),
@@ -209,13 +310,35 @@ fn run(cli: Cli) -> Result<()> {
                 sets.train.len(),
                 sets.test.len()
             );
-            let intention =
-                (!no_intention).then(|| urbanflow::predict::intent::IntentTrainConfig {
-                    seed,
-                    epochs,
-                    ..Default::default()
-                });
-            let report = evaluate::report(&sets, &cfg, intention.as_ref());
+            if let Some(b) = &loaded {
+                let seen: Vec<_> = sets
+                    .test_recordings
+                    .iter()
+                    .filter(|r| b.meta.train_recordings.contains(r))
+                    .collect();
+                anyhow::ensure!(
+                    seen.is_empty(),
+                    "model {} was trained on recordings {seen:?}, which this database holds out; \
+                     it cannot be scored on them",
+                    b.meta.version
+                );
+            }
+            let models = match loaded {
+                Some(b) => Some(b.as_models()),
+                None if train => {
+                    let train: Vec<&urbanflow::predict::Sample> = sets.train.iter().collect();
+                    Some(evaluate::train_models(
+                        &train,
+                        &evaluate::TrainConfig::with(seed, epochs),
+                        cfg.horizon_len(),
+                    ))
+                }
+                None => {
+                    eprintln!("no model (train one with `urbanflow train`): the baselines only");
+                    None
+                }
+            };
+            let report = evaluate::report(&sets, &cfg, models.as_ref());
             if json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {

@@ -9,6 +9,10 @@ use crate::geometry::wrap_angle;
 pub trait TrajectoryPredictor {
     fn name(&self) -> &str;
     fn predict(&self, sample: &Sample, steps: usize) -> Vec<[f64; 2]>;
+    /// The predictions for many samples, in order (networks run them in batches).
+    fn predict_many(&self, samples: &[&Sample], steps: usize) -> Vec<Vec<[f64; 2]>> {
+        samples.iter().map(|s| self.predict(s, steps)).collect()
+    }
 }
 
 /// Keeps the last velocity.
@@ -97,6 +101,7 @@ mod tests {
                 vx_mps: -r * w * a.sin(),
                 vy_mps: r * w * a.cos(),
                 heading_rad: a + std::f64::consts::FRAC_PI_2,
+                road: None,
             }
         };
         let history: Vec<State> = (-20..=0).map(|k| at(k as f64 * DT_S)).collect();
@@ -113,12 +118,13 @@ mod tests {
             other: TrackId(2),
             t0_frame: 60,
             target_history: history.clone(),
-            other_history: history,
+            other_history: history.clone(),
             target_future: future.clone(),
             direction: Maneuver::TurningLeft,
             target_first: true,
             to_stop_line_m: None,
             conflict_m: [0.0, 0.0],
+            context: crate::predict::samples::context_of(None, &history),
         };
         (sample, future)
     }

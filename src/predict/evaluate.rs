@@ -3,12 +3,15 @@
 //! the paper's Table III.
 
 use super::baselines::{ConstantTurnRate, ConstantVelocity, TrajectoryPredictor};
-use super::intent::{self, IntentTrainConfig};
+use super::intent::{self, IntentModel, IntentTrainConfig, Intention};
 use super::metrics::{HORIZONS_S, TrajectoryErrors, trajectory_errors};
 use super::samples::{Sample, SampleConfig, Split, samples_of, split_of};
+use super::trajectory::{
+    self, IntentionSource, LstmPredictor, TrajectoryModel, TrajectoryTrainConfig, Variant,
+};
 use crate::store::{Store, StoreError};
 use crate::types::RecordingId;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The samples of a database, split.
 pub struct SampleSets {
@@ -63,15 +66,17 @@ pub struct PredictionReport {
     pub test_samples: usize,
     pub history_s: f64,
     pub variants: Vec<TrajectoryErrors>,
+    /// Seconds the networks took to train (`None` for models loaded from files).
+    pub train_seconds: Option<f64>,
+    #[serde(flatten)]
     pub intention: Option<IntentionReport>,
 }
 
 /// The intention network's figures on the held-out samples.
 #[derive(Debug, Clone, Serialize)]
 pub struct IntentionReport {
-    pub train_seconds: f64,
-    pub epochs: usize,
-    pub final_loss: f32,
+    pub intention_epochs: usize,
+    pub intention_final_loss: f32,
     /// Over every held-out sample with a GS, TL or TR target.
     pub direction_accuracy: f64,
     /// Samples whose target is within 5 m before its stop line.
@@ -81,6 +86,134 @@ pub struct IntentionReport {
     pub yield_accuracy: f64,
     /// Direction and yield accuracy by distance before the stop line, 10 m bins.
     pub by_distance: Vec<DistanceBin>,
+    /// How well the probabilities are calibrated.
+    pub direction_calibration: Calibration,
+    pub yield_calibration: Calibration,
+}
+
+/// Reliability of predicted probabilities: in bins of the probability given, the share
+/// of cases that came true; the expected calibration error (ECE) is the mean gap,
+/// weighted by the bins' sizes.
+#[derive(Debug, Clone, Serialize)]
+pub struct Calibration {
+    pub ece: f64,
+    pub bins: Vec<CalibrationBin>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CalibrationBin {
+    pub from: f64,
+    pub to: f64,
+    pub n: usize,
+    pub mean_probability: f64,
+    pub observed: f64,
+}
+
+/// The calibration of (probability, came true) pairs in ten equal bins.
+pub fn calibration(cases: &[(f64, bool)]) -> Calibration {
+    let mut sums = [(0usize, 0.0f64, 0usize); 10];
+    for &(p, hit) in cases {
+        let k = ((p * 10.0).floor() as usize).min(9);
+        sums[k].0 += 1;
+        sums[k].1 += p;
+        sums[k].2 += usize::from(hit);
+    }
+    let total = cases.len().max(1) as f64;
+    let mut ece = 0.0;
+    let bins = sums
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.0 > 0)
+        .map(|(k, &(n, p, hits))| {
+            let mean_probability = p / n as f64;
+            let observed = hits as f64 / n as f64;
+            ece += n as f64 / total * (mean_probability - observed).abs();
+            CalibrationBin {
+                from: k as f64 / 10.0,
+                to: (k + 1) as f64 / 10.0,
+                n,
+                mean_probability,
+                observed,
+            }
+        })
+        .collect();
+    Calibration {
+        ece: if cases.is_empty() { f64::NAN } else { ece },
+        bins,
+    }
+}
+
+/// How every network is trained.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TrainConfig {
+    pub intent: IntentTrainConfig,
+    pub trajectory: TrajectoryTrainConfig,
+}
+
+impl TrainConfig {
+    /// Every network with `seed` and `epochs`.
+    pub fn with(seed: u64, epochs: usize) -> TrainConfig {
+        TrainConfig {
+            intent: IntentTrainConfig {
+                seed,
+                epochs,
+                ..IntentTrainConfig::default()
+            },
+            trajectory: TrajectoryTrainConfig {
+                seed,
+                epochs,
+                ..TrajectoryTrainConfig::default()
+            },
+        }
+    }
+}
+
+/// The trained networks: intention, then the trajectory variants in [`Variant::ALL`]
+/// order.
+pub struct Models {
+    pub intent: IntentModel,
+    pub trajectory: Vec<TrajectoryModel>,
+    pub train_seconds: f64,
+}
+
+/// Trains the intention network and the three trajectory networks on `train`, two at a
+/// time (the machine's cores; each is deterministic on its own).
+pub fn train_models(train: &[&Sample], cfg: &TrainConfig, horizon_len: usize) -> Models {
+    let t0 = std::time::Instant::now();
+    let timed = |what: &str, t: std::time::Instant| {
+        tracing::info!(network = what, seconds = t.elapsed().as_secs_f64(), "trained");
+    };
+    let (intent, trajectory) = std::thread::scope(|scope| {
+        // The intention network and the plain variant on one thread, the two variants
+        // with more inputs on the other.
+        let first = scope.spawn(|| {
+            let t = std::time::Instant::now();
+            let intent = intent::train(train, &cfg.intent);
+            timed("intention", t);
+            let t = std::time::Instant::now();
+            let plain = trajectory::train(train, Variant::Plain, horizon_len, &cfg.trajectory);
+            timed(Variant::Plain.name(), t);
+            (intent, plain)
+        });
+        let rest: Vec<TrajectoryModel> = [Variant::Intention, Variant::IntentionReference]
+            .iter()
+            .map(|&v| {
+                let t = std::time::Instant::now();
+                let m = trajectory::train(train, v, horizon_len, &cfg.trajectory);
+                timed(v.name(), t);
+                m
+            })
+            .collect();
+        let (intent, plain) = first.join().expect("a training thread panicked");
+        let mut all = vec![plain];
+        all.extend(rest);
+        (intent, all)
+    });
+    Models {
+        intent,
+        trajectory,
+        train_seconds: t0.elapsed().as_secs_f64(),
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -92,18 +225,14 @@ pub struct DistanceBin {
     pub yield_accuracy: f64,
 }
 
-/// Trains the intention network on the training samples and scores it on the held-out.
-pub fn intention_report(sets: &SampleSets, cfg: &IntentTrainConfig) -> IntentionReport {
-    let t0 = std::time::Instant::now();
-    let model = intent::train(&sets.train, cfg);
-    let train_seconds = t0.elapsed().as_secs_f64();
-    let test: Vec<&Sample> = sets
+/// The intention network's figures on the held-out samples.
+pub fn intention_report(sets: &SampleSets, model: &IntentModel) -> IntentionReport {
+    let owned: Vec<&Sample> = sets
         .test
         .iter()
         .filter(|s| intent::direction_class(s.direction).is_some())
         .collect();
-    let owned: Vec<Sample> = test.iter().map(|s| (*s).clone()).collect();
-    let got = model.predict(&owned);
+    let got: Vec<Intention> = model.predict(&owned);
     let score = |keep: &dyn Fn(&Sample) -> bool| -> (usize, f64, f64) {
         let (mut n, mut dir, mut first) = (0, 0, 0);
         for (p, s) in got.iter().zip(&owned) {
@@ -142,29 +271,56 @@ pub fn intention_report(sets: &SampleSets, cfg: &IntentTrainConfig) -> Intention
             }
         })
         .collect();
+    let direction_cases: Vec<(f64, bool)> = got
+        .iter()
+        .zip(&owned)
+        .map(|(p, s)| {
+            let k = intent::direction_class(p.most_likely()).unwrap_or(0);
+            (f64::from(p.direction[k]), p.most_likely() == s.direction)
+        })
+        .collect();
+    let yield_cases: Vec<(f64, bool)> = got
+        .iter()
+        .zip(&owned)
+        .map(|(p, s)| (f64::from(p.first), s.target_first))
+        .collect();
     IntentionReport {
-        train_seconds,
-        epochs: cfg.epochs,
-        final_loss: model.losses.last().copied().unwrap_or(f32::NAN),
+        intention_epochs: model.config.epochs,
+        intention_final_loss: model.losses.last().copied().unwrap_or(f32::NAN),
         direction_accuracy,
         direction_accuracy_at_entry: at(0.0, 5.0),
         direction_accuracy_at_30m: at(25.0, 35.0),
         yield_accuracy,
         by_distance,
+        direction_calibration: calibration(&direction_cases),
+        yield_calibration: calibration(&yield_cases),
     }
 }
 
-/// The baselines' errors on the held-out samples, and the intention network's figures
-/// when `intention` says how to train it.
-pub fn report(
-    sets: &SampleSets,
-    cfg: &SampleConfig,
-    intention: Option<&IntentTrainConfig>,
-) -> PredictionReport {
-    let predictors: Vec<Box<dyn TrajectoryPredictor>> = vec![
+/// The baselines' and, when given, the networks' errors on the held-out samples, and
+/// the intention network's figures. The variants with an intention input are scored
+/// with the intention network's most likely direction, and again with the true one.
+pub fn report(sets: &SampleSets, cfg: &SampleConfig, models: Option<&Models>) -> PredictionReport {
+    let mut predictors: Vec<Box<dyn TrajectoryPredictor + '_>> = vec![
         Box::new(ConstantVelocity),
         Box::new(ConstantTurnRate::default()),
     ];
+    if let Some(m) = models {
+        for t in &m.trajectory {
+            predictors.push(Box::new(LstmPredictor {
+                name: t.variant.name().to_string(),
+                model: t,
+                intention: IntentionSource::Predicted(&m.intent),
+            }));
+        }
+        for t in m.trajectory.iter().filter(|t| t.variant != Variant::Plain) {
+            predictors.push(Box::new(LstmPredictor {
+                name: format!("{} (true)", t.variant.name()),
+                model: t,
+                intention: IntentionSource::Truth,
+            }));
+        }
+    }
     PredictionReport {
         train_recordings: sets.train_recordings.clone(),
         test_recordings: sets.test_recordings.clone(),
@@ -175,7 +331,8 @@ pub fn report(
             .iter()
             .map(|p| trajectory_errors(p.as_ref(), &sets.test))
             .collect(),
-        intention: intention.map(|c| intention_report(sets, c)),
+        train_seconds: models.map(|m| m.train_seconds),
+        intention: models.map(|m| intention_report(sets, &m.intent)),
     }
 }
 
@@ -220,16 +377,20 @@ pub fn format_table(r: &PredictionReport) -> String {
         let _ = write!(row, " {:>11.3}", mse);
         let _ = writeln!(out, "{row}");
     }
-    out.push_str("(metres, on the held-out recordings; the trajectory LSTMs are not built yet)\n");
+    out.push_str(
+        "(metres, on the held-out recordings; \"(true)\": told the direction the target took)\n",
+    );
+    if let Some(t) = r.train_seconds {
+        let _ = writeln!(out, "networks trained in {t:.1} s");
+    }
     if let Some(i) = &r.intention {
         let pct = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{:.3}", v));
         let _ = writeln!(
             out,
-            "\nintention LSTM ({} epochs in {:.1} s, final loss {:.3}): direction accuracy {:.3} \
+            "\nintention LSTM ({} epochs, final loss {:.3}): direction accuracy {:.3} \
              (at the entry {}, 30 m before it {}), yield accuracy {:.3}",
-            i.epochs,
-            i.train_seconds,
-            i.final_loss,
+            i.intention_epochs,
+            i.intention_final_loss,
             i.direction_accuracy,
             pct(i.direction_accuracy_at_entry),
             pct(i.direction_accuracy_at_30m),
@@ -250,6 +411,11 @@ pub fn format_table(r: &PredictionReport) -> String {
                 b.yield_accuracy
             );
         }
+        let _ = writeln!(
+            out,
+            "calibration (expected calibration error): direction {:.3}, yield {:.3}",
+            i.direction_calibration.ece, i.yield_calibration.ece
+        );
     }
     out
 }
@@ -274,17 +440,28 @@ mod tests {
         assert_eq!(sets.test_recordings, [RecordingId(2)]);
         assert_eq!(sets.train.len(), sets.test.len());
         assert!(sets.test.iter().all(|s| s.recording == RecordingId(2)));
-        let quick = IntentTrainConfig {
-            hidden: 16,
-            epochs: 40,
-            batch: 8,
-            learning_rate: 1e-2,
-            ..IntentTrainConfig::default()
+        let quick = TrainConfig {
+            intent: IntentTrainConfig {
+                hidden: 16,
+                epochs: 40,
+                batch: 8,
+                learning_rate: 1e-2,
+                ..IntentTrainConfig::default()
+            },
+            trajectory: TrajectoryTrainConfig {
+                hidden: 8,
+                epochs: 2,
+                batch: 8,
+                ..TrajectoryTrainConfig::default()
+            },
         };
-        let r = report(&sets, &cfg, Some(&quick));
-        assert_eq!(r.variants.len(), 2);
+        let train: Vec<&Sample> = sets.train.iter().collect();
+        let models = train_models(&train, &quick, cfg.horizon_len());
+        let r = report(&sets, &cfg, Some(&models));
+        // The baselines, three networks, and two of them told the true direction.
+        assert_eq!(r.variants.len(), 7);
         // Straight lines at constant speed: both baselines are exact.
-        for v in &r.variants {
+        for v in &r.variants[..2] {
             assert_eq!(v.n_samples, sets.test.len());
             assert!(v.at(3.0).unwrap().fde_m < 1e-9, "{v:?}");
         }
@@ -296,5 +473,22 @@ mod tests {
         assert!(table.contains("intention LSTM"), "{table}");
         assert!(table.contains("constant velocity"), "{table}");
         assert!(table.contains("ADE 3s"), "{table}");
+        assert!(table.contains("LSTM + intention + ref"), "{table}");
+        let json = serde_json::to_value(&r).unwrap();
+        assert_eq!(json["direction_accuracy_at_entry"], serde_json::json!(1.0));
+        assert!(json["variants"][4]["ade_3s_m"].is_number(), "{json}");
+    }
+
+    #[test]
+    fn calibration_compares_what_was_said_with_what_came_true() {
+        // Said 0.9, true 9 times in 10: calibrated. Said 0.75, true 1 time in 2: 0.25 off.
+        let mut cases: Vec<(f64, bool)> = (0..10).map(|i| (0.9, i < 9)).collect();
+        cases.extend([(0.75, true), (0.75, false)]);
+        let c = calibration(&cases);
+        assert_eq!(c.bins.len(), 2);
+        assert_eq!(c.bins[1].n, 10);
+        assert!((c.bins[1].observed - 0.9).abs() < 1e-12);
+        assert!((c.ece - 2.0 / 12.0 * 0.25).abs() < 1e-9, "{}", c.ece);
+        assert!(calibration(&[]).ece.is_nan());
     }
 }

@@ -1,13 +1,11 @@
-//! The intention network: an LSTM over both vehicles' recent states predicting the
-//! target's direction (GS / TL / TR) and whether it goes through the conflict point
-//! first (the paper's intention and yield), trained with burn on the CPU.
-//!
-//! Inputs per 0.1 s step, for the target then its counterpart: x, y, vx, vy, cos and sin
-//! of the heading, distance to the intersection centre (metres, m/s; in the frame of the
-//! target's approach: origin at the intersection centre, x along the target's heading at
-//! the start of the history), standardised with the training set's means and deviations. The last hidden state
-//! feeds two linear heads: three direction logits and one yield logit.
+//! The intention network: an LSTM over both vehicles' recent states (the features of
+//! [`super::features`]) predicting the target's direction (GS / TL / TR) and whether it
+//! goes through the conflict point first (the paper's intention and yield), trained with
+//! burn on the CPU. The last hidden state feeds two linear heads: three direction logits
+//! and one yield logit.
 
+use super::features::{self, FEATURES, Normalisation};
+pub use super::samples::DIRECTIONS;
 use super::samples::Sample;
 use crate::types::Maneuver;
 use burn::backend::{Autodiff, NdArray};
@@ -15,23 +13,14 @@ use burn::module::{AutodiffModule, Module};
 use burn::nn::loss::{BinaryCrossEntropyLossConfig, CrossEntropyLossConfig};
 use burn::nn::{Linear, LinearConfig, Lstm, LstmConfig};
 use burn::optim::{AdamConfig, GradientsParams, Optimizer};
+use burn::record::{BinBytesRecorder, FullPrecisionSettings, Recorder};
 use burn::tensor::activation::{sigmoid, softmax};
 use burn::tensor::backend::Backend;
 use burn::tensor::{Int, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
 
-/// Features per vehicle and step.
-const PER_VEHICLE: usize = 7;
-/// Features per step (target, then counterpart).
-pub const FEATURES: usize = 2 * PER_VEHICLE;
-/// The directions, in the order of the network's outputs.
-pub const DIRECTIONS: [Maneuver; 3] = [
-    Maneuver::GoingStraight,
-    Maneuver::TurningLeft,
-    Maneuver::TurningRight,
-];
-
-type Train = Autodiff<NdArray<f32>>;
-type Infer = NdArray<f32>;
+pub(crate) type Train = Autodiff<NdArray<f32>>;
+pub(crate) type Infer = NdArray<f32>;
 
 #[derive(Module, Debug)]
 struct IntentNet<B: Backend> {
@@ -62,7 +51,7 @@ impl<B: Backend> IntentNet<B> {
 }
 
 /// How the intention network is trained.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct IntentTrainConfig {
     pub seed: u64,
     pub hidden: usize,
@@ -80,92 +69,6 @@ impl Default for IntentTrainConfig {
             batch: 64,
             learning_rate: 2e-3,
         }
-    }
-}
-
-/// Means and deviations of the features over the training set.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Normalisation {
-    pub mean: [f32; FEATURES],
-    pub std: [f32; FEATURES],
-}
-
-/// A state's features in the frame of the target's approach: the intersection centre at
-/// the origin, x along the target's heading at the start of its history, so that what is
-/// learnt on one arm holds on the others.
-fn vehicle_features(s: &super::samples::State, theta: f64) -> [f32; PER_VEHICLE] {
-    let (c, n) = (theta.cos(), theta.sin());
-    let rot = |x: f64, y: f64| (c * x + n * y, -n * x + c * y);
-    let (x, y) = rot(s.x_m, s.y_m);
-    let (vx, vy) = rot(s.vx_mps, s.vy_mps);
-    let h = s.heading_rad - theta;
-    [
-        x as f32,
-        y as f32,
-        vx as f32,
-        vy as f32,
-        h.cos() as f32,
-        h.sin() as f32,
-        s.dist_center_m() as f32,
-    ]
-}
-
-/// A sample's features, step by step, not yet standardised.
-fn raw_features(s: &Sample) -> Vec<[f32; FEATURES]> {
-    let theta = s.target_history.first().map_or(0.0, |st| st.heading_rad);
-    s.target_history
-        .iter()
-        .zip(&s.other_history)
-        .map(|(a, b)| {
-            let mut f = [0.0; FEATURES];
-            f[..PER_VEHICLE].copy_from_slice(&vehicle_features(a, theta));
-            f[PER_VEHICLE..].copy_from_slice(&vehicle_features(b, theta));
-            f
-        })
-        .collect()
-}
-
-impl Normalisation {
-    fn of(samples: &[Sample]) -> Normalisation {
-        let mut sum = [0.0f64; FEATURES];
-        let mut sq = [0.0f64; FEATURES];
-        let mut n = 0.0;
-        for s in samples {
-            for f in raw_features(s) {
-                for i in 0..FEATURES {
-                    sum[i] += f64::from(f[i]);
-                    sq[i] += f64::from(f[i]).powi(2);
-                }
-                n += 1.0;
-            }
-        }
-        let mut mean = [0.0; FEATURES];
-        let mut std = [1.0; FEATURES];
-        if n > 0.0 {
-            for i in 0..FEATURES {
-                let m = sum[i] / n;
-                mean[i] = m as f32;
-                std[i] = ((sq[i] / n - m * m).max(0.0).sqrt().max(1e-3)) as f32;
-            }
-        }
-        Normalisation { mean, std }
-    }
-
-    /// A batch of samples as one tensor [batch, steps, FEATURES].
-    fn tensor<B: Backend>(&self, samples: &[&Sample], device: &B::Device) -> Tensor<B, 3> {
-        let steps = samples.first().map_or(0, |s| s.target_history.len());
-        let mut data = Vec::with_capacity(samples.len() * steps * FEATURES);
-        for s in samples {
-            for f in raw_features(s) {
-                for ((x, m), sd) in f.iter().zip(&self.mean).zip(&self.std) {
-                    data.push((x - m) / sd);
-                }
-            }
-        }
-        Tensor::from_data(
-            TensorData::new(data, [samples.len(), steps, FEATURES]),
-            device,
-        )
     }
 }
 
@@ -201,37 +104,21 @@ impl Intention {
     }
 }
 
-/// A deterministic shuffle (SplitMix64 keyed by the seed and the epoch).
-fn shuffled(n: usize, seed: u64) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..n).collect();
-    let mut state = seed;
-    let mut next = || {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    };
-    for i in (1..n).rev() {
-        let j = (next() % (i as u64 + 1)) as usize;
-        order.swap(i, j);
-    }
-    order
-}
-
 /// Trains on `samples` (those whose direction the network predicts), deterministically
 /// for a given seed.
-pub fn train(samples: &[Sample], cfg: &IntentTrainConfig) -> IntentModel {
+pub fn train(samples: &[&Sample], cfg: &IntentTrainConfig) -> IntentModel {
     let device = Default::default();
-    // The backend's random generator is one per process and burn draws the initial
-    // weights lazily, at their first use: a training holds this lock throughout, so
-    // that trainings on other threads cannot interleave their draws with its own.
-    static TRAINING: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let _guard = TRAINING.lock().unwrap_or_else(|e| e.into_inner());
-    <Train as Backend>::seed(&device, cfg.seed);
-    let mut net = IntentNet::<Train>::new(cfg.hidden, &device);
+    let mut net = {
+        let _guard = features::training_lock();
+        <Train as Backend>::seed(&device, cfg.seed);
+        let net = IntentNet::<Train>::new(cfg.hidden, &device);
+        // One pass draws every weight while the lock is held.
+        let _ = net.forward(Tensor::zeros([1, 1, FEATURES], &device));
+        net
+    };
     let usable: Vec<&Sample> = samples
         .iter()
+        .copied()
         .filter(|s| direction_class(s.direction).is_some())
         .collect();
     let norm = Normalisation::of(samples);
@@ -242,10 +129,8 @@ pub fn train(samples: &[Sample], cfg: &IntentTrainConfig) -> IntentModel {
         .init(&device);
     let mut losses = Vec::new();
     for epoch in 0..cfg.epochs {
-        let order = shuffled(
-            usable.len(),
-            cfg.seed ^ (epoch as u64).wrapping_mul(0x1234_5678_9ABC_DEF1),
-        );
+        let order = features::epoch_order(usable.len(), cfg.seed, epoch);
+        let lr = features::learning_rate(cfg.learning_rate, epoch, cfg.epochs);
         let (mut total, mut batches) = (0.0f32, 0);
         for chunk in order.chunks(cfg.batch.max(1)) {
             let batch: Vec<&Sample> = chunk.iter().map(|&i| usable[i]).collect();
@@ -263,9 +148,10 @@ pub fn train(samples: &[Sample], cfg: &IntentTrainConfig) -> IntentModel {
             total += loss.clone().into_scalar();
             batches += 1;
             let grads = GradientsParams::from_grads(loss.backward(), &net);
-            net = optim.step(cfg.learning_rate, net, grads);
+            net = optim.step(lr, net, grads);
         }
         losses.push(total / batches.max(1) as f32);
+        tracing::debug!(network = "intention", epoch, loss = total / batches.max(1) as f32, "epoch");
     }
     IntentModel {
         net: net.valid(),
@@ -277,12 +163,11 @@ pub fn train(samples: &[Sample], cfg: &IntentTrainConfig) -> IntentModel {
 
 impl IntentModel {
     /// The network's intentions for `samples`, in order.
-    pub fn predict(&self, samples: &[Sample]) -> Vec<Intention> {
+    pub fn predict(&self, samples: &[&Sample]) -> Vec<Intention> {
         let device = Default::default();
         let mut out = Vec::with_capacity(samples.len());
         for chunk in samples.chunks(256) {
-            let refs: Vec<&Sample> = chunk.iter().collect();
-            let (dir, first) = self.net.forward(self.norm.tensor::<Infer>(&refs, &device));
+            let (dir, first) = self.net.forward(self.norm.tensor::<Infer>(chunk, &device));
             let dir: Vec<f32> = softmax(dir, 1).into_data().to_vec().unwrap_or_default();
             let first: Vec<f32> = sigmoid(first).into_data().to_vec().unwrap_or_default();
             for (i, p) in first.iter().enumerate() {
@@ -294,6 +179,29 @@ impl IntentModel {
         }
         out
     }
+
+    /// The network's weights (burn's binary record at full precision).
+    pub fn weights(&self) -> Result<Vec<u8>, burn::record::RecorderError> {
+        BinBytesRecorder::<FullPrecisionSettings>::default().record(self.net.clone().into_record(), ())
+    }
+
+    /// A network saved by [`IntentModel::weights`] with the normalisation and
+    /// configuration it was trained with.
+    pub fn from_weights(
+        bytes: Vec<u8>,
+        norm: Normalisation,
+        config: IntentTrainConfig,
+    ) -> Result<IntentModel, burn::record::RecorderError> {
+        let device = Default::default();
+        let record = BinBytesRecorder::<FullPrecisionSettings>::default().load(bytes, &device)?;
+        let net = IntentNet::<Infer>::new(config.hidden, &device).load_record(record);
+        Ok(IntentModel {
+            net,
+            norm,
+            config,
+            losses: Vec::new(),
+        })
+    }
 }
 
 #[cfg(test)]
@@ -302,7 +210,7 @@ mod tests {
     use crate::predict::samples::{SampleConfig, samples_of, tests::crossing};
     use crate::types::RecordingId;
 
-    fn samples() -> Vec<Sample> {
+    fn owned() -> Vec<Sample> {
         samples_of(RecordingId(1), &crossing(), &SampleConfig::default())
     }
 
@@ -318,7 +226,8 @@ mod tests {
 
     #[test]
     fn learns_who_turns_and_who_goes_first_on_a_crossing() {
-        let s = samples();
+        let owned = owned();
+        let s: Vec<&Sample> = owned.iter().collect();
         let model = train(&s, &quick());
         assert!(
             model.losses.last() < model.losses.first(),
@@ -337,14 +246,21 @@ mod tests {
 
     #[test]
     fn the_same_seed_gives_the_same_model() {
-        let s = samples();
+        let owned = owned();
+        let s: Vec<&Sample> = owned.iter().collect();
         let cfg = IntentTrainConfig {
             epochs: 3,
             ..quick()
         };
-        let a = train(&s, &cfg).predict(&s);
+        let model = train(&s, &cfg);
+        let a = model.predict(&s);
         let b = train(&s, &cfg).predict(&s);
         assert_eq!(a, b);
+        // Saved and loaded, the network answers the same.
+        let back = IntentModel::from_weights(model.weights().unwrap(), model.norm.clone(), cfg)
+            .unwrap()
+            .predict(&s);
+        assert_eq!(a, back);
         let c = train(&s, &IntentTrainConfig { seed: 8, ..cfg }).predict(&s);
         assert_ne!(a, c);
     }

@@ -26,6 +26,9 @@ pub struct TrajectoryErrors {
     pub variant: String,
     pub n_samples: usize,
     pub horizons: Vec<HorizonErrors>,
+    /// ADE and FDE at 3 s (also in `horizons`), m.
+    pub ade_3s_m: f64,
+    pub fde_3s_m: f64,
 }
 
 impl TrajectoryErrors {
@@ -50,8 +53,12 @@ pub fn trajectory_errors(
     let longest = *steps.iter().max().unwrap_or(&0);
     let mut sums = vec![(0.0, 0.0, 0.0); steps.len()];
     let mut n = 0;
-    for s in samples.iter().filter(|s| s.target_future.len() >= longest) {
-        let pred = predictor.predict(s, longest);
+    let usable: Vec<&Sample> = samples
+        .iter()
+        .filter(|s| s.target_future.len() >= longest)
+        .collect();
+    let predictions = predictor.predict_many(&usable, longest);
+    for (s, pred) in usable.iter().zip(&predictions) {
         let d: Vec<f64> = pred
             .iter()
             .zip(&s.target_future)
@@ -65,9 +72,11 @@ pub fn trajectory_errors(
         n += 1;
     }
     let mean = |x: f64| if n == 0 { f64::NAN } else { x / n as f64 };
-    TrajectoryErrors {
+    let mut e = TrajectoryErrors {
         variant: predictor.name().to_string(),
         n_samples: n,
+        ade_3s_m: f64::NAN,
+        fde_3s_m: f64::NAN,
         horizons: HORIZONS_S
             .iter()
             .zip(&sums)
@@ -78,7 +87,11 @@ pub fn trajectory_errors(
                 mse_m2: mean(m),
             })
             .collect(),
+    };
+    if let Some(h) = e.at(3.0).copied() {
+        (e.ade_3s_m, e.fde_3s_m) = (h.ade_m, h.fde_m);
     }
+    e
 }
 
 #[cfg(test)]
@@ -109,6 +122,7 @@ mod tests {
             vx_mps: 1.0,
             vy_mps: 0.0,
             heading_rad: 0.0,
+            road: None,
         };
         Sample {
             recording: RecordingId(1),
@@ -123,6 +137,7 @@ mod tests {
             target_first: true,
             to_stop_line_m: None,
             conflict_m: [0.0, 0.0],
+            context: crate::predict::samples::context_of(None, &[st]),
         }
     }
 

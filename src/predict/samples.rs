@@ -7,7 +7,10 @@
 //! from the first moment both have a full history. Recordings are split whole into
 //! training and test sets ([`split_of`]), never windows of one track.
 
-use crate::dataset::{InteractionPair, Recording, TrackPoint};
+use super::reference;
+use crate::dataset::{InteractionPair, Recording, RoadPosition, TrackPoint};
+use crate::geometry::Vec2;
+use crate::site::SiteModel;
 use crate::types::{Maneuver, RecordingId, TrackId};
 
 /// The rate of histories and futures, Hz.
@@ -48,8 +51,19 @@ impl SampleConfig {
     }
 }
 
+/// The directions the networks tell apart, in the order of their outputs.
+pub const DIRECTIONS: [Maneuver; 3] = [
+    Maneuver::GoingStraight,
+    Maneuver::TurningLeft,
+    Maneuver::TurningRight,
+];
+
+/// Points of a reference path given ahead of the target, and their spacing (m).
+pub const REFERENCE_POINTS: usize = 10;
+pub const REFERENCE_SPACING_M: f64 = 4.0;
+
 /// One vehicle's state at one moment, world frame (metres from the intersection centre,
-/// x east, y north).
+/// x east, y north), with its road coordinates when it is on the road.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct State {
     pub x_m: f64,
@@ -57,6 +71,7 @@ pub struct State {
     pub vx_mps: f64,
     pub vy_mps: f64,
     pub heading_rad: f64,
+    pub road: Option<RoadPosition>,
 }
 
 impl State {
@@ -67,6 +82,24 @@ impl State {
             vx_mps: p.vx_mps,
             vy_mps: p.vy_mps,
             heading_rad: p.heading_rad,
+            road: p.road,
+        }
+    }
+
+    /// A state given by its world coordinates, located on `site`'s road.
+    pub fn located(
+        site: Option<&SiteModel>,
+        [x_m, y_m]: [f64; 2],
+        [vx_mps, vy_mps]: [f64; 2],
+        heading_rad: f64,
+    ) -> State {
+        State {
+            x_m,
+            y_m,
+            vx_mps,
+            vy_mps,
+            heading_rad,
+            road: site.and_then(|s| s.road_position(Vec2::new(x_m, y_m))),
         }
     }
 
@@ -103,11 +136,65 @@ pub struct Sample {
     /// `None` once it is past it or off its entry section).
     pub to_stop_line_m: Option<f64>,
     pub conflict_m: [f64; 2],
+    /// The target's approach and reference paths.
+    pub context: Context,
 }
 
 impl Sample {
     pub fn t0(&self) -> &State {
         self.target_history.last().expect("a history has states")
+    }
+}
+
+/// What the site says of a target's approach.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Context {
+    /// The direction of travel on the target's approach arm (world frame, rad): the
+    /// frame the networks see the scene in. Without a site, the target's first heading.
+    pub travel_rad: f64,
+    /// Entry lanes of the approach arm (0 without a site).
+    pub lanes_in: u32,
+    /// For each of [`DIRECTIONS`], [`REFERENCE_POINTS`] points of that direction's
+    /// lane-centre path every [`REFERENCE_SPACING_M`] ahead of the target at `t0`, world
+    /// metres; `None` without a site or where the site has no arm that way.
+    pub references: [Option<Vec<[f64; 2]>>; 3],
+}
+
+/// The context of a target with `history` (oldest first) on `site`: its approach arm is
+/// the arm its first state lies towards, its entry lane the last one it was seen in.
+pub fn context_of(site: Option<&SiteModel>, history: &[State]) -> Context {
+    let (Some(site), Some(first), Some(now)) = (site, history.first(), history.last()) else {
+        return Context {
+            travel_rad: history.first().map_or(0.0, |s| s.heading_rad),
+            lanes_in: 0,
+            references: [None, None, None],
+        };
+    };
+    let Some(arm) = site.nearest_arm(Vec2::new(first.x_m, first.y_m)) else {
+        return context_of(None, history);
+    };
+    let lane = history
+        .iter()
+        .rev()
+        .find_map(|s| {
+            let (r, d) = arm.local(Vec2::new(s.x_m, s.y_m));
+            (r >= arm.stop_line_m - 1.0 && d > 0.0)
+                .then(|| ((d / arm.lane_width_m).ceil() as u32).clamp(1, arm.lanes_in.max(1)))
+        })
+        .unwrap_or(1);
+    let p = Vec2::new(now.x_m, now.y_m);
+    let references = DIRECTIONS.map(|dir| {
+        reference::path(site, arm, lane, dir).map(|path| {
+            reference::ahead(&path, p, REFERENCE_POINTS, REFERENCE_SPACING_M)
+                .iter()
+                .map(|q| [q.x, q.y])
+                .collect()
+        })
+    });
+    Context {
+        travel_rad: arm.heading_rad() + std::f64::consts::PI,
+        lanes_in: arm.lanes_in,
+        references,
     }
 }
 
@@ -157,6 +244,26 @@ impl TrackPoints<'_> {
         }
     }
 
+    /// The frame `k` steps of 0.1 s from `t0` (negative: before it).
+    fn frame(t0: i64, fps: f64, k: i64) -> Option<u32> {
+        u32::try_from(t0 + (k as f64 * fps / RATE_HZ).round() as i64).ok()
+    }
+
+    /// `len` states every 0.1 s up to `t0`, oldest first; `None` unless all are there.
+    fn history(&self, t0: i64, fps: f64, len: usize) -> Option<Vec<State>> {
+        (0..len as i64)
+            .rev()
+            .map(|back| self.at(Self::frame(t0, fps, -back)?).map(State::of))
+            .collect()
+    }
+
+    /// Up to `len` positions every 0.1 s after `t0`, as far as the track goes.
+    fn future(&self, t0: i64, fps: f64, len: usize) -> Vec<[f64; 2]> {
+        (1..=len as i64)
+            .map_while(|k| self.at(Self::frame(t0, fps, k)?).map(|p| [p.x_m, p.y_m]))
+            .collect()
+    }
+
     /// The frame at which the track comes nearest to `c`.
     fn nearest_to(&self, c: [f64; 2]) -> Option<u32> {
         self.points
@@ -168,6 +275,21 @@ impl TrackPoints<'_> {
             })
             .map(|p| p.frame)
     }
+}
+
+/// A track's `len` states every 0.1 s up to frame `t0` (its points in frame order),
+/// oldest first; `None` unless the track has them all.
+pub fn history_at(points: &[TrackPoint], fps: f64, t0: u32, len: usize) -> Option<Vec<State>> {
+    let first = points.first()?.frame;
+    TrackPoints { first, points }.history(i64::from(t0), fps, len)
+}
+
+/// A track's positions every 0.1 s after frame `t0`, at most `len`, as far as it goes.
+pub fn future_at(points: &[TrackPoint], fps: f64, t0: u32, len: usize) -> Vec<[f64; 2]> {
+    let Some(first) = points.first().map(|p| p.frame) else {
+        return Vec::new();
+    };
+    TrackPoints { first, points }.future(i64::from(t0), fps, len)
 }
 
 /// The samples of one recording.
@@ -190,6 +312,11 @@ pub fn samples_of(id: RecordingId, rec: &Recording, cfg: &SampleConfig) -> Vec<S
                 ))
             })
             .collect();
+    let site: Option<SiteModel> = rec
+        .meta
+        .config
+        .get("site_model")
+        .and_then(|v| serde_json::from_value(v.clone()).ok());
     let maneuvers: std::collections::HashMap<TrackId, Option<Maneuver>> = rec
         .tracks
         .iter()
@@ -219,7 +346,19 @@ pub fn samples_of(id: RecordingId, rec: &Recording, cfg: &SampleConfig) -> Vec<S
             let mut t0 = start;
             while t0 <= i64::from(decided) {
                 if let Some(s) = sample_at(
-                    pair, pair_index, id, target, other, direction, tp, op, t0, h, f, fps,
+                    pair,
+                    pair_index,
+                    id,
+                    target,
+                    other,
+                    direction,
+                    tp,
+                    op,
+                    t0,
+                    h,
+                    f,
+                    fps,
+                    site.as_ref(),
                 ) {
                     out.push(s);
                 }
@@ -244,22 +383,15 @@ fn sample_at(
     history_len: usize,
     horizon_len: usize,
     fps: f64,
+    site: Option<&SiteModel>,
 ) -> Option<Sample> {
-    let frame = |k: i64| -> Option<u32> {
-        let f = t0 + (k as f64 * fps / RATE_HZ).round() as i64;
-        u32::try_from(f).ok()
-    };
-    let history = |tr: &TrackPoints<'_>| -> Option<Vec<State>> {
-        (0..history_len as i64)
-            .rev()
-            .map(|back| tr.at(frame(-back)?).map(State::of))
-            .collect()
-    };
-    let target_history = history(tp)?;
-    let other_history = history(op)?;
-    let target_future = (1..=horizon_len as i64)
-        .map(|k| tp.at(frame(k)?).map(|p| [p.x_m, p.y_m]))
-        .collect::<Option<Vec<_>>>()?;
+    let frame = |k: i64| TrackPoints::frame(t0, fps, k);
+    let target_history = tp.history(t0, fps, history_len)?;
+    let other_history = op.history(t0, fps, history_len)?;
+    let target_future = tp.future(t0, fps, horizon_len);
+    if target_future.len() < horizon_len {
+        return None;
+    }
     let now = tp.at(frame(0)?)?;
     let to_stop_line_m = now
         .road
@@ -271,26 +403,30 @@ fn sample_at(
         target,
         other,
         t0_frame: frame(0)?,
-        target_history,
-        other_history,
         target_future,
         direction,
         target_first: pair.first_through == target,
         to_stop_line_m,
         conflict_m: [pair.conflict_x_m, pair.conflict_y_m],
+        context: context_of(site, &target_history),
+        target_history,
+        other_history,
     })
 }
 
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::dataset::{RecordingMeta, RoadPosition, Track};
-    use crate::types::{LaneId, PairKind, SectionId, VehicleClass};
+    use crate::dataset::{RecordingMeta, Track};
+    use crate::types::{PairKind, SectionId, VehicleClass};
 
     /// Two cars at 10 m/s, 30 fps: car 1 eastbound along y = -2 from x = -60, car 2
     /// northbound along x = 2 from y = -80; their paths cross at (2, -2), car 1 first.
     pub(crate) fn crossing() -> Recording {
         let fps = 30.0;
+        // Four arms, stop lines 12 m out: car 1 comes from the west arm (section 3), car 2
+        // from the south arm (section 4), both in entry lane 1.
+        let site = crate::site::tests::cross();
         let mut points = Vec::new();
         let mut tracks = Vec::new();
         for (id, maneuver) in [(1, Maneuver::GoingStraight), (2, Maneuver::TurningLeft)] {
@@ -311,12 +447,7 @@ pub(crate) mod tests {
                     ax_mps2: 0.0,
                     ay_mps2: 0.0,
                     heading_rad: h,
-                    road: Some(RoadPosition {
-                        section_id: SectionId(id as u32),
-                        lane_id: LaneId(1),
-                        s_m: if id == 1 { -x - 10.0 } else { -y - 10.0 },
-                        d_m: 1.5,
-                    }),
+                    road: None,
                     interpolated: false,
                 });
             }
@@ -332,6 +463,7 @@ pub(crate) mod tests {
                 exit_section: None,
             });
         }
+        crate::labels::locate_points(&site, &mut points);
         Recording {
             meta: RecordingMeta {
                 site: "s".into(),
@@ -346,7 +478,7 @@ pub(crate) mod tests {
                 center_ref_px: [50.0, 50.0],
                 start_time_ms: None,
                 tool_version: "t".into(),
-                config: serde_json::Value::Null,
+                config: serde_json::json!({ "site_model": site }),
             },
             tracks,
             points,
@@ -384,7 +516,16 @@ pub(crate) mod tests {
         assert!((first.target_future[29][0] - (-10.0)).abs() < 1e-9);
         assert_eq!(first.direction, Maneuver::GoingStraight);
         assert!(first.target_first);
-        assert_eq!(first.to_stop_line_m, Some(30.0));
+        assert_eq!(first.to_stop_line_m, Some(28.0));
+        // The approach: travelling east on the west arm; the straight path ahead lies
+        // along the lane (y = -1.75), every 4 m.
+        assert!(first.context.travel_rad.cos() > 0.999);
+        assert_eq!(first.context.lanes_in, 2);
+        let gs = first.context.references[0].as_ref().unwrap();
+        assert_eq!(gs.len(), REFERENCE_POINTS);
+        assert!((gs[0][0] - (-36.0)).abs() < 1e-6 && (gs[0][1] + 1.75).abs() < 1e-6, "{gs:?}");
+        let tl = first.context.references[1].as_ref().unwrap();
+        assert!(tl[9][1] > gs[9][1] - 1e-9, "the left turn bends north: {tl:?}");
         let second = s.iter().find(|x| x.target == TrackId(2)).unwrap();
         assert_eq!(second.direction, Maneuver::TurningLeft);
         assert!(!second.target_first);

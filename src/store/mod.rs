@@ -5,6 +5,7 @@
 //! synchronous NORMAL, foreign keys on, a busy timeout. The API opens the file read-only.
 
 pub mod jobs;
+pub mod models;
 mod query;
 mod raw;
 mod read;

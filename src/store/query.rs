@@ -160,6 +160,24 @@ impl Store {
         })
     }
 
+    /// The site model a recording was labelled with (its configuration's `site_model`),
+    /// `None` when it has none; an error when there is no such recording.
+    pub async fn recording_site(
+        &self,
+        id: RecordingId,
+    ) -> Result<Option<crate::site::SiteModel>, StoreError> {
+        let config: String = sqlx::query_scalar("SELECT config_json FROM recordings WHERE id = ?")
+            .bind(id.0)
+            .fetch_optional(&self.pool)
+            .await?
+            .ok_or(StoreError::RecordingNotFound(id.0))?;
+        let value: serde_json::Value = serde_json::from_str(&config)
+            .map_err(|e| StoreError::Invalid(format!("recording {}: config_json: {e}", id.0)))?;
+        Ok(value
+            .get("site_model")
+            .and_then(|v| serde_json::from_value(v.clone()).ok()))
+    }
+
     /// When the recording was committed, and its timing; `None` when there is none.
     /// Recordings never change once written, so the commit time stamps their content.
     pub async fn recording_stamp(

@@ -3,6 +3,7 @@
 mod export;
 mod health;
 mod pairs;
+pub mod predict;
 mod recordings;
 mod tracks;
 pub mod viewer;
@@ -22,6 +23,7 @@ pub fn router() -> Router<AppState> {
         .merge(recordings::router())
         .merge(tracks::router())
         .merge(pairs::router())
+        .merge(predict::router())
         .merge(export::router())
         .merge(crate::openapi::router())
         .merge(viewer::router())

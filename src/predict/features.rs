@@ -1,0 +1,255 @@
+//! What the networks see: each sample's states as features in the frame of the target's
+//! approach (origin at the intersection centre, x along the direction of travel on the
+//! approach arm, so that what is learnt on one arm holds on the others), standardised
+//! with the training set's means and deviations; and the pieces of training that every
+//! network shares (a deterministic shuffle, one training at a time per process).
+//!
+//! Per 0.1 s step, for the target then its counterpart: x, y, vx, vy (m, m/s), cos and
+//! sin of the heading, distance to the centre, speed, whether inside the intersection
+//! box, whether on an arm's entry side, the road coordinates s and d (m) and the lane ID,
+//! and the time to reach the centre at the current speed (s, at most 30); then the
+//! number of entry lanes of the target's approach.
+
+use super::samples::{Context, Sample, State};
+use burn::tensor::backend::Backend;
+use burn::tensor::{Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+
+/// Features per vehicle and step.
+pub const PER_VEHICLE: usize = 14;
+/// Features per step.
+pub const FEATURES: usize = 2 * PER_VEHICLE + 1;
+
+/// The features' names, in order (recorded with every model).
+pub fn feature_names() -> Vec<String> {
+    let per = [
+        "x_m", "y_m", "vx_mps", "vy_mps", "cos_heading", "sin_heading", "dist_center_m",
+        "speed_mps", "in_box", "on_entry", "s_m", "d_m", "lane_id", "time_to_center_s",
+    ];
+    let mut out = Vec::with_capacity(FEATURES);
+    for who in ["target", "other"] {
+        out.extend(per.iter().map(|f| format!("{who}.{f}")));
+    }
+    out.push("target.lanes_in".into());
+    out
+}
+
+/// Rotates world vectors into the approach frame of `travel_rad`.
+#[derive(Debug, Clone, Copy)]
+pub struct ApproachFrame {
+    cos: f64,
+    sin: f64,
+    travel_rad: f64,
+}
+
+impl ApproachFrame {
+    pub fn of(context: &Context) -> ApproachFrame {
+        let t = context.travel_rad;
+        ApproachFrame {
+            cos: t.cos(),
+            sin: t.sin(),
+            travel_rad: t,
+        }
+    }
+
+    /// A world vector in the approach frame.
+    pub fn to_local(&self, [x, y]: [f64; 2]) -> [f64; 2] {
+        [self.cos * x + self.sin * y, -self.sin * x + self.cos * y]
+    }
+
+    /// An approach-frame vector in the world frame.
+    pub fn to_world(&self, [x, y]: [f64; 2]) -> [f64; 2] {
+        [self.cos * x - self.sin * y, self.sin * x + self.cos * y]
+    }
+}
+
+fn vehicle_features(s: &State, frame: &ApproachFrame) -> [f32; PER_VEHICLE] {
+    let [x, y] = frame.to_local([s.x_m, s.y_m]);
+    let [vx, vy] = frame.to_local([s.vx_mps, s.vy_mps]);
+    let h = s.heading_rad - frame.travel_rad;
+    let speed = s.speed_mps();
+    let dist = s.dist_center_m();
+    let (in_box, on_entry, s_m, d_m, lane) = match s.road {
+        Some(r) if r.section_id.0 == 0 => (1.0, 0.0, r.s_m.clamp(-100.0, 100.0), r.d_m, 0.0),
+        Some(r) => (
+            0.0,
+            f64::from(r.d_m > 0.0),
+            r.s_m.clamp(-100.0, 100.0),
+            r.d_m,
+            f64::from(r.lane_id.0),
+        ),
+        None => (0.0, 0.0, 0.0, 0.0, 0.0),
+    };
+    [
+        x as f32,
+        y as f32,
+        vx as f32,
+        vy as f32,
+        h.cos() as f32,
+        h.sin() as f32,
+        dist as f32,
+        speed as f32,
+        in_box as f32,
+        on_entry as f32,
+        s_m as f32,
+        d_m as f32,
+        lane as f32,
+        (dist / speed.max(0.5)).min(30.0) as f32,
+    ]
+}
+
+/// A sample's features, step by step, not yet standardised.
+pub fn raw_features(s: &Sample) -> Vec<[f32; FEATURES]> {
+    let frame = ApproachFrame::of(&s.context);
+    s.target_history
+        .iter()
+        .zip(&s.other_history)
+        .map(|(a, b)| {
+            let mut f = [0.0; FEATURES];
+            f[..PER_VEHICLE].copy_from_slice(&vehicle_features(a, &frame));
+            f[PER_VEHICLE..2 * PER_VEHICLE].copy_from_slice(&vehicle_features(b, &frame));
+            f[2 * PER_VEHICLE] = s.context.lanes_in as f32;
+            f
+        })
+        .collect()
+}
+
+/// Means and deviations of the features over the training set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Normalisation {
+    pub mean: Vec<f32>,
+    pub std: Vec<f32>,
+}
+
+impl Normalisation {
+    pub fn of(samples: &[&Sample]) -> Normalisation {
+        let mut sum = [0.0f64; FEATURES];
+        let mut sq = [0.0f64; FEATURES];
+        let mut n = 0.0;
+        for s in samples {
+            for f in raw_features(s) {
+                for i in 0..FEATURES {
+                    sum[i] += f64::from(f[i]);
+                    sq[i] += f64::from(f[i]).powi(2);
+                }
+                n += 1.0;
+            }
+        }
+        let mut mean = vec![0.0; FEATURES];
+        let mut std = vec![1.0; FEATURES];
+        if n > 0.0 {
+            for i in 0..FEATURES {
+                let m = sum[i] / n;
+                mean[i] = m as f32;
+                std[i] = ((sq[i] / n - m * m).max(0.0).sqrt().max(1e-3)) as f32;
+            }
+        }
+        Normalisation { mean, std }
+    }
+
+    /// Whether it standardises this build's features.
+    pub fn fits(&self) -> bool {
+        self.mean.len() == FEATURES && self.std.len() == FEATURES
+    }
+
+    /// A batch of samples (all with histories of one length) as one tensor
+    /// [batch, steps, FEATURES].
+    pub fn tensor<B: Backend>(&self, samples: &[&Sample], device: &B::Device) -> Tensor<B, 3> {
+        let steps = samples.first().map_or(0, |s| s.target_history.len());
+        let mut data = Vec::with_capacity(samples.len() * steps * FEATURES);
+        for s in samples {
+            for f in raw_features(s) {
+                for ((x, m), sd) in f.iter().zip(&self.mean).zip(&self.std) {
+                    data.push((x - m) / sd);
+                }
+            }
+        }
+        Tensor::from_data(
+            TensorData::new(data, [samples.len(), steps, FEATURES]),
+            device,
+        )
+    }
+}
+
+/// A deterministic shuffle of `0..n` (SplitMix64 keyed by `seed`).
+pub fn shuffled(n: usize, seed: u64) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..n).collect();
+    let mut state = seed;
+    let mut next = || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    };
+    for i in (1..n).rev() {
+        let j = (next() % (i as u64 + 1)) as usize;
+        order.swap(i, j);
+    }
+    order
+}
+
+/// The order of an epoch's samples.
+pub fn epoch_order(n: usize, seed: u64, epoch: usize) -> Vec<usize> {
+    shuffled(n, seed ^ (epoch as u64).wrapping_mul(0x1234_5678_9ABC_DEF1))
+}
+
+/// The learning rate of `epoch` out of `epochs`: `base` for the first half, then down
+/// linearly to a tenth of it.
+pub fn learning_rate(base: f64, epoch: usize, epochs: usize) -> f64 {
+    let half = epochs / 2;
+    if epoch < half || epochs <= 1 {
+        base
+    } else {
+        let f = (epoch - half) as f64 / (epochs - half).max(1) as f64;
+        base * (1.0 - 0.9 * f)
+    }
+}
+
+/// Held while a network draws its initial weights. The backend's random generator is
+/// one per process and burn draws weights lazily, at their first use: a training seeds
+/// the generator and runs one pass under this lock, so that trainings on other threads
+/// cannot interleave their draws with its own and a seed gives one model; the rest of a
+/// training draws nothing and runs beside the others.
+pub fn training_lock() -> std::sync::MutexGuard<'static, ()> {
+    static TRAINING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    TRAINING.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::predict::samples::{SampleConfig, samples_of, tests::crossing};
+    use crate::types::RecordingId;
+
+    #[test]
+    fn features_are_in_the_targets_approach_frame() {
+        let s = samples_of(RecordingId(1), &crossing(), &SampleConfig::default());
+        assert_eq!(feature_names().len(), FEATURES);
+        // Car 1 drives east on the west arm: in its approach frame it drives along +x
+        // from x < 0, at y = -2 (right of the centre line, entry lane 1).
+        let f = raw_features(&s[0]);
+        let now = f[f.len() - 1];
+        assert!((now[0] + 40.0).abs() < 1e-4 && (now[1] + 2.0).abs() < 1e-4, "{now:?}");
+        assert!((now[2] - 10.0).abs() < 1e-4 && now[3].abs() < 1e-4);
+        assert_eq!((now[8], now[9], now[12]), (0.0, 1.0, 1.0));
+        assert!((now[10] - 28.0).abs() < 1e-4 && (now[11] - 2.0).abs() < 1e-4);
+        assert!((now[13] - 4.005).abs() < 1e-2);
+        // Car 2 comes from the south: in car 1's frame it is to the right (y < 0) and
+        // drives towards +y.
+        let other = &now[PER_VEHICLE..];
+        assert!(other[1] < -30.0 && (other[3] - 10.0).abs() < 1e-4, "{other:?}");
+        assert_eq!(now[2 * PER_VEHICLE], 2.0);
+        let frame = ApproachFrame::of(&s[0].context);
+        let back = frame.to_world(frame.to_local([3.0, 4.0]));
+        assert!((back[0] - 3.0).abs() < 1e-12 && (back[1] - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_learning_rate_holds_then_falls_to_a_tenth() {
+        assert_eq!(learning_rate(1.0, 0, 10), 1.0);
+        assert_eq!(learning_rate(1.0, 4, 10), 1.0);
+        assert!(learning_rate(1.0, 9, 10) < 0.3);
+        assert!(learning_rate(1.0, 9, 10) >= 0.1);
+    }
+}
