@@ -44,6 +44,16 @@ pub struct Param {
     pub location: In,
     pub kind: Kind,
     pub doc: &'static str,
+    /// Query parameters may be required too (path parameters always are).
+    pub required: bool,
+}
+
+/// How an operation is called.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Method {
+    Get,
+    /// With a JSON body of this component schema.
+    Post(&'static str),
 }
 
 /// What a successful answer is.
@@ -66,6 +76,9 @@ pub struct Operation {
     pub answer: Answer,
     /// Whether the answer carries an ETag (recordings never change once written).
     pub etag: bool,
+    pub method: Method,
+    /// Whether the prediction model answers it (a 503 until one is trained).
+    pub model: bool,
 }
 
 const fn path(name: &'static str, doc: &'static str) -> Param {
@@ -74,6 +87,7 @@ const fn path(name: &'static str, doc: &'static str) -> Param {
         location: In::Path,
         kind: Kind::Id,
         doc,
+        required: true,
     }
 }
 
@@ -83,6 +97,7 @@ const fn query(name: &'static str, kind: Kind, doc: &'static str) -> Param {
         location: In::Query,
         kind,
         doc,
+        required: false,
     }
 }
 
@@ -93,6 +108,7 @@ const FORMAT: Param = Param {
     location: In::Path,
     kind: Kind::Format,
     doc: "ngsim and csv give one CSV; highd, ind and parquet a zip.",
+    required: true,
 };
 
 /// Every GET operation of the API.
@@ -104,6 +120,8 @@ pub const OPERATIONS: &[Operation] = &[
         params: &[],
         answer: Answer::Json("Health"),
         etag: false,
+        method: Method::Get,
+        model: false,
     },
     Operation {
         path: "/api/v1/recordings",
@@ -112,6 +130,8 @@ pub const OPERATIONS: &[Operation] = &[
         params: &[],
         answer: Answer::Json("RecordingList"),
         etag: false,
+        method: Method::Get,
+        model: false,
     },
     Operation {
         path: "/api/v1/recordings/{id}",
@@ -120,6 +140,8 @@ pub const OPERATIONS: &[Operation] = &[
         params: &[RECORDING],
         answer: Answer::Json("Recording"),
         etag: true,
+        method: Method::Get,
+        model: false,
     },
     Operation {
         path: "/api/v1/recordings/{id}/tracks",
@@ -162,6 +184,8 @@ pub const OPERATIONS: &[Operation] = &[
         ],
         answer: Answer::Json("TrackPage"),
         etag: true,
+        method: Method::Get,
+        model: false,
     },
     Operation {
         path: "/api/v1/recordings/{id}/frames/{frame}",
@@ -170,6 +194,8 @@ pub const OPERATIONS: &[Operation] = &[
         params: &[RECORDING, path("frame", "Frame number from 0.")],
         answer: Answer::Json("Frame"),
         etag: true,
+        method: Method::Get,
+        model: false,
     },
     Operation {
         path: "/api/v1/recordings/{id}/background.png",
@@ -178,6 +204,8 @@ pub const OPERATIONS: &[Operation] = &[
         params: &[RECORDING],
         answer: Answer::Png,
         etag: true,
+        method: Method::Get,
+        model: false,
     },
     Operation {
         path: "/api/v1/tracks/{id}",
@@ -195,6 +223,8 @@ pub const OPERATIONS: &[Operation] = &[
         ],
         answer: Answer::Json("TrackDetail"),
         etag: true,
+        method: Method::Get,
+        model: false,
     },
     Operation {
         path: "/api/v1/pairs",
@@ -222,6 +252,8 @@ pub const OPERATIONS: &[Operation] = &[
         ],
         answer: Answer::Json("PairPage"),
         etag: false,
+        method: Method::Get,
+        model: false,
     },
     Operation {
         path: "/api/v1/pairs/{id}",
@@ -230,6 +262,37 @@ pub const OPERATIONS: &[Operation] = &[
         params: &[path("id", "Pair id.")],
         answer: Answer::Json("PairDetail"),
         etag: false,
+        method: Method::Get,
+        model: false,
+    },
+    Operation {
+        path: "/api/v1/pairs/{id}/prediction",
+        id: "getPairPrediction",
+        summary: "The newest model's prediction for a stored pair at a frame, each vehicle as the target: direction probabilities, the probability it goes through the conflict point first, its predicted trajectory, and what it actually did.",
+        params: &[
+            path("id", "Pair id."),
+            Param {
+                name: "frame",
+                location: In::Query,
+                kind: Kind::Id,
+                doc: "The moment to predict from: both vehicles need the model's history (2 s) up to it.",
+                required: true,
+            },
+        ],
+        answer: Answer::Json("PairPrediction"),
+        etag: false,
+        method: Method::Get,
+        model: true,
+    },
+    Operation {
+        path: "/api/v1/predict",
+        id: "predict",
+        summary: "The newest model's prediction from recent states a client sends: direction probabilities (GS/TL/TR), the probability that the target goes through the conflict point first, and its trajectory every 0.1 s over the horizon.",
+        params: &[],
+        answer: Answer::Json("Prediction"),
+        etag: false,
+        method: Method::Post("PredictRequest"),
+        model: true,
     },
     Operation {
         path: "/api/v1/recordings/{id}/export/{format}",
@@ -238,6 +301,8 @@ pub const OPERATIONS: &[Operation] = &[
         params: &[RECORDING, FORMAT],
         answer: Answer::Download,
         etag: true,
+        method: Method::Get,
+        model: false,
     },
     Operation {
         path: "/api/v1/export/{format}",
@@ -253,6 +318,8 @@ pub const OPERATIONS: &[Operation] = &[
         ],
         answer: Answer::Download,
         etag: false,
+        method: Method::Get,
+        model: false,
     },
     Operation {
         path: "/api/openapi.json",
@@ -261,6 +328,8 @@ pub const OPERATIONS: &[Operation] = &[
         params: &[],
         answer: Answer::Json("OpenApi"),
         etag: false,
+        method: Method::Get,
+        model: false,
     },
 ];
 
@@ -300,7 +369,7 @@ fn operation(op: &Operation) -> Value {
             json!({
                 "name": p.name,
                 "in": match p.location { In::Path => "path", In::Query => "query" },
-                "required": p.location == In::Path,
+                "required": p.required,
                 "description": p.doc,
                 "schema": schema_of(p.kind),
             })
@@ -330,17 +399,30 @@ fn operation(op: &Operation) -> Value {
         "408": error_response("The request took too long."),
         "500": error_response("An internal error (details are logged, not sent)."),
     });
+    if op.model {
+        responses["503"] = error_response("No prediction model is trained yet (`urbanflow train`).");
+        responses["422"] = error_response(
+            "A history the model cannot use (too short, not finite, not near the site).",
+        );
+    }
     if op.etag {
         responses["200"]["headers"] = json!({"ETag": {"schema": {"type": "string"}, "description": "Send back in If-None-Match for a 304."}});
         responses["304"] =
             json!({"description": "Not modified (the If-None-Match ETag is current)."});
     }
-    json!({
+    let mut out = json!({
         "operationId": op.id,
         "summary": op.summary,
         "parameters": params,
         "responses": responses,
-    })
+    });
+    if let Method::Post(schema) = op.method {
+        out["requestBody"] = json!({
+            "required": true,
+            "content": {"application/json": {"schema": {"$ref": format!("#/components/schemas/{schema}")}}},
+        });
+    }
+    out
 }
 
 fn object(props: Value, required: &[&str]) -> Value {
@@ -419,6 +501,31 @@ fn components() -> Value {
             "pet_s",
         ],
     );
+    let vehicle_state = {
+        let mut o = object(
+            json!({
+                "x_m": {"type": "number", "description": "World frame of the site: metres from the intersection centre, +x right, +y up in the reference image."},
+                "y_m": num, "vx_mps": num, "vy_mps": num,
+                "heading_rad": {"type": "number", "description": "Counter-clockwise from +x."},
+            }),
+            &["x_m", "y_m", "vx_mps", "vy_mps", "heading_rad"],
+        );
+        o["additionalProperties"] = json!(false);
+        o
+    };
+    let direction = json!({"type": "string", "enum": ["GS", "TL", "TR"]});
+    let prediction = object(
+        json!({
+            "model_version": string,
+            "directions": {"type": "array", "items": object(json!({"direction": direction, "probability": num}), &["direction", "probability"])},
+            "most_likely": direction,
+            "target_first_probability": {"type": "number", "description": "Probability that the target goes through the conflict point first."},
+            "trajectory_variant": {"type": "string", "enum": ["plain", "intention", "intention_reference"]},
+            "trajectory": {"type": "array", "items": {"$ref": "#/components/schemas/PredictedPoint"}},
+            "history_s": num,
+        }),
+        &["model_version", "directions", "most_likely", "target_first_probability", "trajectory_variant", "trajectory"],
+    );
     let with_points = json!({"allOf": [{"$ref": "#/components/schemas/Track"}, object(json!({"points": {"$ref": "#/components/schemas/PointColumns"}}), &["points"])]});
     let column = |items: Value| json!({"type": "array", "items": items});
     let mut columns = serde_json::Map::new();
@@ -454,7 +561,7 @@ fn components() -> Value {
             "n_pairs",
         ],
     );
-    json!({"schemas": {
+    let mut all = json!({"schemas": {
         "Error": object(json!({"error": object(json!({"code": string, "message": string}), &["code", "message"])}), &["error"]),
         "Health": object(json!({"status": string, "version": string, "schema_version": int}), &["status", "version", "schema_version"]),
         "RecordingSummary": summary,
@@ -481,14 +588,51 @@ fn components() -> Value {
             "vehicles": {"type": "array", "minItems": 2, "maxItems": 2, "items": {"$ref": "#/components/schemas/TrackWithPoints"}},
         }), &["window", "vehicles"])]},
         "OpenApi": {"type": "object"},
-    }})
+    }});
+    let predict = prediction_schemas(vehicle_state, prediction, maneuver, int, num);
+    if let (Some(all), Value::Object(more)) = (all["schemas"].as_object_mut(), predict) {
+        all.extend(more);
+    }
+    all
+}
+
+/// The schemas of the prediction endpoints.
+fn prediction_schemas(vehicle_state: Value, prediction: Value, maneuver: Value, int: Value, num: Value) -> Value {
+    let pair_target = object(
+        json!({
+            "target_vehicle": int, "other_vehicle": int,
+            "actual": {"type": "array", "items": {"$ref": "#/components/schemas/PredictedPoint"}, "description": "Where the target went (as far as its track goes)."},
+            "actual_direction": maneuver,
+            "actual_first": {"type": "boolean"},
+        }),
+        &["target_vehicle", "other_vehicle", "actual", "actual_direction", "actual_first"],
+    );
+    let predictions = json!({"type": "array", "minItems": 2, "maxItems": 2, "items": {"allOf": [prediction.clone(), pair_target]}});
+    json!({
+        "VehicleState": vehicle_state,
+        "PredictRequest": object(json!({
+            "recording_id": {"type": "integer", "minimum": 0, "description": "The recording whose site the states are on: its road coordinates and lane-centre paths are used (without it, the models see no road)."},
+            "target": {"type": "array", "items": {"$ref": "#/components/schemas/VehicleState"}, "description": "The target's states every 0.1 s, oldest first; at least the model's history (21 states for 2 s); the last ones are used."},
+            "other": {"type": "array", "items": {"$ref": "#/components/schemas/VehicleState"}, "description": "Its counterpart's states at the same moments."},
+        }), &["target", "other"]),
+        "Prediction": prediction,
+        "PairPrediction": object(json!({
+            "pair_id": int, "recording_id": int, "frame": int, "history_s": num,
+            "predictions": predictions,
+        }), &["pair_id", "recording_id", "frame", "history_s", "predictions"]),
+        "PredictedPoint": object(json!({"t_s": {"type": "number", "description": "Seconds after the last observed state."}, "x_m": num, "y_m": num}), &["t_s", "x_m", "y_m"]),
+    })
 }
 
 /// The whole document.
 pub fn document() -> Value {
     let mut paths = serde_json::Map::new();
     for op in OPERATIONS {
-        paths.insert(op.path.to_string(), json!({"get": operation(op)}));
+        let method = match op.method {
+            Method::Get => "get",
+            Method::Post(_) => "post",
+        };
+        paths.insert(op.path.to_string(), json!({method: operation(op)}));
     }
     json!({
         "openapi": "3.1.0",

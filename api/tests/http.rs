@@ -751,20 +751,44 @@ fn example_path(op: &urbanflow_api::openapi::Operation, recording: i64) -> Strin
             "{id}",
             &match op.id {
                 "getTrack" => (recording * 1_000_000 + 1).to_string(),
-                "getPair" => "1".to_string(),
+                "getPair" | "getPairPrediction" => "1".to_string(),
                 _ => recording.to_string(),
             },
         )
         .replace("{frame}", "3")
         .replace("{format}", "csv")
+        + if op.id == "getPairPrediction" {
+            "?frame=3"
+        } else {
+            ""
+        }
 }
 
 #[tokio::test]
 async fn every_documented_operation_is_served() {
     let f = fixture().await;
+    use urbanflow_api::openapi::Method;
     for op in urbanflow_api::openapi::OPERATIONS {
         let uri = example_path(op, f.ids[0]);
-        let a = get(&f.state, &uri).await;
+        let a = match op.method {
+            Method::Get => get(&f.state, &uri).await,
+            Method::Post(_) => {
+                let state = serde_json::json!({"x_m": -30.0, "y_m": -1.75, "vx_mps": 10.0, "vy_mps": 0.0, "heading_rad": 0.0});
+                let body = serde_json::json!({"target": vec![state.clone(); 21], "other": vec![state; 21]});
+                let req = Request::post(&uri)
+                    .header(header::CONTENT_TYPE, "application/json")
+                    .body(Body::from(body.to_string()))
+                    .unwrap();
+                send(&f.state, req).await
+            }
+        };
+        if op.model {
+            // No model is trained in this database: a clear 503, not a crash.
+            assert_eq!(a.status, StatusCode::SERVICE_UNAVAILABLE, "{} {uri}", op.id);
+            let msg = a.json()["error"]["message"].as_str().unwrap().to_string();
+            assert!(msg.contains("urbanflow train"), "{msg}");
+            continue;
+        }
         assert_eq!(a.status, StatusCode::OK, "{} {uri}", op.id);
         assert_eq!(
             op.etag,
@@ -809,7 +833,7 @@ async fn the_openapi_document_is_consistent() {
     }
     let mut op_ids = std::collections::BTreeSet::new();
     for (path, item) in doc["paths"].as_object().unwrap() {
-        let op = &item["get"];
+        let op = item.get("get").or_else(|| item.get("post")).unwrap();
         assert!(op_ids.insert(op["operationId"].as_str().unwrap().to_string()));
         let declared: std::collections::BTreeSet<&str> = op["parameters"]
             .as_array()

@@ -83,6 +83,10 @@ pub struct IntentionReport {
     pub direction_accuracy_at_entry: Option<f64>,
     /// Samples whose target is 25 to 35 m before its stop line.
     pub direction_accuracy_at_30m: Option<f64>,
+    /// What the approach lane alone tells: the direction taken most often from the
+    /// target's arm and lane in the training samples, scored the same way.
+    pub lane_prior_direction_accuracy_at_entry: Option<f64>,
+    pub lane_prior_direction_accuracy_at_30m: Option<f64>,
     pub yield_accuracy: f64,
     /// Direction and yield accuracy by distance before the stop line, 10 m bins.
     pub by_distance: Vec<DistanceBin>,
@@ -222,7 +226,36 @@ pub struct DistanceBin {
     pub to_m: f64,
     pub n_samples: usize,
     pub direction_accuracy: f64,
+    pub lane_prior_direction_accuracy: f64,
     pub yield_accuracy: f64,
+}
+
+/// The key of a target's approach lane: the arm's direction of travel (5° bins), its
+/// entry lanes, and the lane the target is in at `t0` (0 when not on an entry lane).
+fn lane_key(s: &Sample) -> (i64, u32, u32) {
+    let deg = (s.context.travel_rad.to_degrees().rem_euclid(360.0) / 5.0).round() as i64 % 72;
+    let lane = s
+        .t0()
+        .road
+        .filter(|r| r.section_id.0 != 0 && r.d_m > 0.0)
+        .map_or(0, |r| r.lane_id.0);
+    (deg, s.context.lanes_in, lane)
+}
+
+/// The direction taken most often from each approach lane in `train` (GS where a lane
+/// was never seen).
+fn lane_prior(train: &[Sample]) -> impl Fn(&Sample) -> crate::types::Maneuver {
+    let mut counts: std::collections::HashMap<(i64, u32, u32), [usize; 3]> = Default::default();
+    for s in train {
+        if let Some(k) = intent::direction_class(s.direction) {
+            counts.entry(lane_key(s)).or_default()[k] += 1;
+        }
+    }
+    move |s: &Sample| {
+        let c = counts.get(&lane_key(s)).copied().unwrap_or([1, 0, 0]);
+        let k = (0..3).max_by_key(|&k| (c[k], 3 - k)).unwrap_or(0);
+        intent::DIRECTIONS[k]
+    }
 }
 
 /// The intention network's figures on the held-out samples.
@@ -258,6 +291,17 @@ pub fn intention_report(sets: &SampleSets, model: &IntentModel) -> IntentionRepo
         let (n, d, _) = score(&within(lo, hi));
         (n > 0).then_some(d)
     };
+    let prior = lane_prior(&sets.train);
+    let prior_at = |lo: f64, hi: f64| {
+        let keep = within(lo, hi);
+        let hits: Vec<bool> = owned
+            .iter()
+            .filter(|s| keep(s))
+            .map(|s| prior(s) == s.direction)
+            .collect();
+        (!hits.is_empty())
+            .then(|| hits.iter().filter(|&&h| h).count() as f64 / hits.len() as f64)
+    };
     let by_distance = (0..6)
         .map(|k| {
             let (lo, hi) = (10.0 * k as f64, 10.0 * (k + 1) as f64);
@@ -266,6 +310,7 @@ pub fn intention_report(sets: &SampleSets, model: &IntentModel) -> IntentionRepo
                 from_m: lo,
                 to_m: hi,
                 n_samples: n,
+                lane_prior_direction_accuracy: prior_at(lo, hi).unwrap_or(f64::NAN),
                 direction_accuracy: d,
                 yield_accuracy: y,
             }
@@ -290,6 +335,8 @@ pub fn intention_report(sets: &SampleSets, model: &IntentModel) -> IntentionRepo
         direction_accuracy,
         direction_accuracy_at_entry: at(0.0, 5.0),
         direction_accuracy_at_30m: at(25.0, 35.0),
+        lane_prior_direction_accuracy_at_entry: prior_at(0.0, 5.0),
+        lane_prior_direction_accuracy_at_30m: prior_at(25.0, 35.0),
         yield_accuracy,
         by_distance,
         direction_calibration: calibration(&direction_cases),
@@ -398,16 +445,17 @@ pub fn format_table(r: &PredictionReport) -> String {
         );
         let _ = writeln!(
             out,
-            "{:<22} {:>9} {:>10} {:>10}",
-            "before the stop line", "samples", "direction", "yield"
+            "{:<22} {:>9} {:>10} {:>11} {:>10}",
+            "before the stop line", "samples", "direction", "lane prior", "yield"
         );
         for b in &i.by_distance {
             let _ = writeln!(
                 out,
-                "{:<22} {:>9} {:>10.3} {:>10.3}",
+                "{:<22} {:>9} {:>10.3} {:>11.3} {:>10.3}",
                 format!("{}–{} m", b.from_m, b.to_m),
                 b.n_samples,
                 b.direction_accuracy,
+                b.lane_prior_direction_accuracy,
                 b.yield_accuracy
             );
         }
