@@ -116,7 +116,7 @@ pub const OPERATIONS: &[Operation] = &[
     Operation {
         path: "/api/v1/health",
         id: "health",
-        summary: "Liveness, tool version and the database's schema version.",
+        summary: "Liveness, tool version, the database's schema version and the prediction model in use.",
         params: &[],
         answer: Answer::Json("Health"),
         etag: false,
@@ -563,7 +563,7 @@ fn components() -> Value {
     );
     let mut all = json!({"schemas": {
         "Error": object(json!({"error": object(json!({"code": string, "message": string}), &["code", "message"])}), &["error"]),
-        "Health": object(json!({"status": string, "version": string, "schema_version": int}), &["status", "version", "schema_version"]),
+        "Health": object(json!({"status": string, "version": string, "schema_version": int, "prediction_model": {"type": ["object", "null"], "description": "The model the prediction endpoints answer with (null until `urbanflow train` records one).", "properties": {"version": string, "history_s": num, "horizon_s": num}}}), &["status", "version", "schema_version", "prediction_model"]),
         "RecordingSummary": summary,
         "RecordingList": object(json!({"recordings": {"type": "array", "items": {"$ref": "#/components/schemas/RecordingSummary"}}}), &["recordings"]),
         "Recording": object(json!({

@@ -22,6 +22,10 @@ const viewer = (window.viewer = {
   filter: { maneuvers: new Set(['GS', 'TL', 'TR', 'none']), section: '', lane: '', cls: '' },
   selected: null,
   pair: null,
+  // The prediction model's version (null without one) and its latest answer for the
+  // selected pair: {pair, frame, predictions: [...]} from /api/v1/pairs/{id}/prediction.
+  model: null,
+  prediction: null,
   errors: [],
   colors: COLORS,
   toPx: null,
@@ -316,6 +320,28 @@ function drawVehicles(ctx, rec, tracks, frame, scale) {
   for (const [t, lx, ly] of labels) {
     if (labels.length <= MAX_LABELS || viewer.selected === t.id) ctx.fillText(String(t.track_id), lx, ly);
   }
+  if (viewer.pair && viewer.prediction && viewer.prediction.pair === viewer.pair.id) {
+    // Each vehicle's predicted path (dashed) against where it went (solid), from the
+    // frame the prediction was made at.
+    const line = (pts, dash, width) => {
+      if (!pts.length) return;
+      ctx.setLineDash(dash);
+      ctx.lineWidth = width;
+      ctx.beginPath();
+      pts.forEach((p, i) => {
+        const [x, y] = viewer.toPx(p.x_m, p.y_m);
+        if (i === 0) ctx.moveTo(x, y); else ctx.lineTo(x, y);
+      });
+      ctx.stroke();
+    };
+    for (const p of viewer.prediction.predictions) {
+      ctx.strokeStyle = '#ffffff';
+      line(p.actual, [], 2 * scale);
+      ctx.strokeStyle = PAIR_COLOR;
+      line(p.trajectory, [8 * scale, 5 * scale], 3 * scale);
+    }
+    ctx.setLineDash([]);
+  }
   if (viewer.pair) {
     const [cx, cy] = viewer.pair.conflictPx;
     ctx.strokeStyle = PAIR_COLOR;
@@ -337,6 +363,8 @@ async function showRecording(id) {
   const main = document.getElementById('main');
   main.replaceChildren(el('p', { class: 'note' }, 'Loading the recording…'));
   const rec = await getJSON(`/api/v1/recordings/${id}`);
+  const health = await getJSON('/api/v1/health');
+  viewer.model = health.prediction_model || null;
   document.getElementById('title').textContent = `recording ${rec.id}: ${rec.site || ''} ${rec.name || ''}`;
   const [cx, cy] = rec.center_ref_px;
   const toPx = (x, y) => [cx + x / rec.m_per_px, cy - y / rec.m_per_px];
@@ -413,11 +441,12 @@ async function showRecording(id) {
   const pairRows = pairs.map((p) => el('tr', { class: 'clickable', 'data-pair': p.id, onclick: () => selectPair(p.id) },
     el('td', {}, p.id), el('td', {}, p.kind), el('td', {}, `${p.track_a} × ${p.track_b}`), el('td', {}, p.first_through), el('td', { class: 'num' }, fmt(p.pet_s, 2))));
   const clearPair = el('button', { type: 'button', id: 'clear-pair', onclick: () => selectPair(null) }, 'All vehicles');
+  const predictionNote = el('p', { class: 'note', id: 'prediction' }, '');
   const pairsBox = el('section', {}, el('h3', {}, `Interacting pairs (${pairs.length})`),
     pairs.length ? el('div', { class: 'pairs' }, el('table', { id: 'pairs' },
       el('thead', {}, el('tr', {}, el('th', {}, 'pair'), el('th', {}, 'kind'), el('th', {}, 'tracks'), el('th', {}, 'first'), el('th', { class: 'num' }, 'PET s'))),
       el('tbody', {}, ...pairRows))) : el('p', { class: 'note' }, 'No pairs.'),
-    clearPair);
+    clearPair, predictionNote);
   const legend = el('section', {}, el('h3', {}, 'Maneuvers'), ...['GS', 'TL', 'TR', 'none'].map((m) => el('div', {}, swatch(m), ` ${m}: ${MANEUVER_NAMES[m]}`)));
   const aside = el('aside', {}, legend, filters, info, pairsBox);
   main.replaceChildren(el('div', { class: 'view' }, el('div', {}, stage, timeline), aside));
@@ -430,6 +459,7 @@ async function showRecording(id) {
       counts.textContent = `${tracks.filter(passes).length} of ${tracks.length} vehicles shown`;
     }
     drawVehicles(vctx, rec, tracks, viewer.frame, scale);
+    if (viewer.pair) askPrediction();
     scrub.value = String(viewer.frame);
     clock.textContent = `frame ${viewer.frame} / ${last} · ${fmt(viewer.frame / rec.fps, 2)} s`;
     if (viewer.selected !== null) updateInfo(false);
@@ -543,7 +573,34 @@ async function showRecording(id) {
     ];
   }
 
+  // The model's prediction for the selected pair, at most every half second of the
+  // recording and one request at a time, once both vehicles have the model's history.
+  let asking = false;
+  async function askPrediction() {
+    const pair = viewer.pair;
+    if (!viewer.model || asking || !pair || viewer.frame < pair.from + Math.ceil(viewer.model.history_s * rec.fps) + 1) return;
+    const last = viewer.prediction && viewer.prediction.pair === pair.id ? viewer.prediction.frame : null;
+    if (last !== null && Math.abs(viewer.frame - last) < rec.fps / 2) return;
+    asking = true;
+    const frame = viewer.frame;
+    try {
+      const r = await fetch(`/api/v1/pairs/${pair.id}/prediction?frame=${frame}`);
+      if (r.ok && viewer.pair === pair) {
+        const body = await r.json();
+        viewer.prediction = { pair: pair.id, frame, predictions: body.predictions };
+        redraw(false);
+        const pct = (x) => `${Math.round(100 * x)}%`;
+        predictionNote.textContent = `Prediction at frame ${frame} (dashed; solid: what happened): ` + body.predictions.map((p) =>
+          `vehicle ${p.target_vehicle % 1000000}: ${p.directions.map((d) => `${d.direction} ${pct(d.probability)}`).join(' ')}, first ${pct(p.target_first_probability)} (did ${p.actual_direction || '?'}, ${p.actual_first ? 'first' : 'second'})`).join('; ');
+      }
+    } finally {
+      asking = false;
+    }
+  }
+
   async function selectPair(pid) {
+    viewer.prediction = null;
+    predictionNote.textContent = '';
     for (const row of document.querySelectorAll('#pairs tr.selected')) row.classList.remove('selected');
     if (pid === null) {
       viewer.pair = null;
@@ -577,6 +634,7 @@ async function route() {
   viewer.ready = false;
   viewer.playing = false;
   viewer.pair = null;
+  viewer.prediction = null;
   viewer.selected = null;
   const m = location.hash.match(/^#\/recording\/(\d+)$/);
   try {

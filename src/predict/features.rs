@@ -6,9 +6,11 @@
 //!
 //! Per 0.1 s step, for the target then its counterpart: x, y, vx, vy (m, m/s), cos and
 //! sin of the heading, distance to the centre, speed, whether inside the intersection
-//! box, whether on an arm's entry side, the road coordinates s and d (m) and the lane ID,
-//! and the time to reach the centre at the current speed (s, at most 30); then the
-//! number of entry lanes of the target's approach.
+//! box, whether on an arm's entry side, the road coordinates s and d (m), the lane as
+//! one-hot flags (lane 1, 2, 3 or more; entry lanes count from the centre line), and the
+//! time to reach the centre at the current speed (s, at most 30); then the number of
+//! entry lanes of the target's approach and whether it has more entry than exit lanes
+//! (a turn bay).
 
 use super::samples::{Context, Sample, State};
 use burn::tensor::backend::Backend;
@@ -16,21 +18,23 @@ use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 /// Features per vehicle and step.
-pub const PER_VEHICLE: usize = 14;
+pub const PER_VEHICLE: usize = 16;
 /// Features per step.
-pub const FEATURES: usize = 2 * PER_VEHICLE + 1;
+pub const FEATURES: usize = 2 * PER_VEHICLE + 2;
 
 /// The features' names, in order (recorded with every model).
 pub fn feature_names() -> Vec<String> {
     let per = [
         "x_m", "y_m", "vx_mps", "vy_mps", "cos_heading", "sin_heading", "dist_center_m",
-        "speed_mps", "in_box", "on_entry", "s_m", "d_m", "lane_id", "time_to_center_s",
+        "speed_mps", "in_box", "on_entry", "s_m", "d_m", "lane_1", "lane_2", "lane_3_or_more",
+        "time_to_center_s",
     ];
     let mut out = Vec::with_capacity(FEATURES);
     for who in ["target", "other"] {
         out.extend(per.iter().map(|f| format!("{who}.{f}")));
     }
     out.push("target.lanes_in".into());
+    out.push("target.bay".into());
     out
 }
 
@@ -76,7 +80,8 @@ fn vehicle_features(s: &State, frame: &ApproachFrame) -> [f32; PER_VEHICLE] {
             f64::from(r.d_m > 0.0),
             r.s_m.clamp(-100.0, 100.0),
             r.d_m,
-            f64::from(r.lane_id.0),
+            // Entry lanes only (exit lanes are numbered after them).
+            if r.d_m > 0.0 { f64::from(r.lane_id.0) } else { 0.0 },
         ),
         None => (0.0, 0.0, 0.0, 0.0, 0.0),
     };
@@ -93,7 +98,9 @@ fn vehicle_features(s: &State, frame: &ApproachFrame) -> [f32; PER_VEHICLE] {
         on_entry as f32,
         s_m as f32,
         d_m as f32,
-        lane as f32,
+        f32::from(lane == 1.0),
+        f32::from(lane == 2.0),
+        f32::from(lane >= 3.0),
         (dist / speed.max(0.5)).min(30.0) as f32,
     ]
 }
@@ -109,6 +116,7 @@ pub fn raw_features(s: &Sample) -> Vec<[f32; FEATURES]> {
             f[..PER_VEHICLE].copy_from_slice(&vehicle_features(a, &frame));
             f[PER_VEHICLE..2 * PER_VEHICLE].copy_from_slice(&vehicle_features(b, &frame));
             f[2 * PER_VEHICLE] = s.context.lanes_in as f32;
+            f[2 * PER_VEHICLE + 1] = f32::from(s.context.lanes_in > s.context.lanes_out);
             f
         })
         .collect()
@@ -232,14 +240,16 @@ mod tests {
         let now = f[f.len() - 1];
         assert!((now[0] + 40.0).abs() < 1e-4 && (now[1] + 2.0).abs() < 1e-4, "{now:?}");
         assert!((now[2] - 10.0).abs() < 1e-4 && now[3].abs() < 1e-4);
-        assert_eq!((now[8], now[9], now[12]), (0.0, 1.0, 1.0));
+        assert_eq!((now[8], now[9]), (0.0, 1.0));
+        assert_eq!((now[12], now[13], now[14]), (1.0, 0.0, 0.0), "lane 1");
         assert!((now[10] - 28.0).abs() < 1e-4 && (now[11] - 2.0).abs() < 1e-4);
-        assert!((now[13] - 4.005).abs() < 1e-2);
+        assert!((now[15] - 4.005).abs() < 1e-2);
         // Car 2 comes from the south: in car 1's frame it is to the right (y < 0) and
         // drives towards +y.
         let other = &now[PER_VEHICLE..];
         assert!(other[1] < -30.0 && (other[3] - 10.0).abs() < 1e-4, "{other:?}");
         assert_eq!(now[2 * PER_VEHICLE], 2.0);
+        assert_eq!(now[2 * PER_VEHICLE + 1], 1.0, "two lanes in, one out: a bay");
         let frame = ApproachFrame::of(&s[0].context);
         let back = frame.to_world(frame.to_local([3.0, 4.0]));
         assert!((back[0] - 3.0).abs() < 1e-12 && (back[1] - 4.0).abs() < 1e-12);

@@ -152,8 +152,9 @@ pub struct Context {
     /// The direction of travel on the target's approach arm (world frame, rad): the
     /// frame the networks see the scene in. Without a site, the target's first heading.
     pub travel_rad: f64,
-    /// Entry lanes of the approach arm (0 without a site).
+    /// Entry and exit lanes of the approach arm (0 without a site).
     pub lanes_in: u32,
+    pub lanes_out: u32,
     /// For each of [`DIRECTIONS`], [`REFERENCE_POINTS`] points of that direction's
     /// lane-centre path every [`REFERENCE_SPACING_M`] ahead of the target at `t0`, world
     /// metres; `None` without a site or where the site has no arm that way.
@@ -167,6 +168,7 @@ pub fn context_of(site: Option<&SiteModel>, history: &[State]) -> Context {
         return Context {
             travel_rad: history.first().map_or(0.0, |s| s.heading_rad),
             lanes_in: 0,
+            lanes_out: 0,
             references: [None, None, None],
         };
     };
@@ -194,6 +196,7 @@ pub fn context_of(site: Option<&SiteModel>, history: &[State]) -> Context {
     Context {
         travel_rad: arm.heading_rad() + std::f64::consts::PI,
         lanes_in: arm.lanes_in,
+        lanes_out: arm.lanes_out,
         references,
     }
 }

@@ -101,6 +101,10 @@ struct Cli {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
+    /// Measure the prediction endpoints of our server alone instead (the database needs
+    /// a model from `urbanflow train`), at 1 and at --connections connections.
+    #[arg(long)]
+    predict: bool,
 }
 
 fn main() -> std::process::ExitCode {
@@ -119,6 +123,9 @@ macro_rules! log {
 
 fn run(cli: Cli) -> Result<()> {
     ensure!(cli.db.is_file(), "no database at {}", cli.db.display());
+    if cli.predict {
+        return predict_bench(&cli);
+    }
     for (what, path, hint) in [
         (
             "server",
@@ -683,6 +690,15 @@ fn request(addr: SocketAddr, path: &str) -> Vec<u8> {
     format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\n\r\n").into_bytes()
 }
 
+/// `POST path` with a JSON body.
+fn post_request(addr: SocketAddr, path: &str, body: &str) -> Vec<u8> {
+    format!(
+        "POST {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
+        body.len()
+    )
+    .into_bytes()
+}
+
 /// Why a request failed.
 #[derive(Debug)]
 enum Failure {
@@ -1049,7 +1065,8 @@ fn percentile_ms(sorted: &[u32], p: f64) -> f64 {
     f64::from(sorted[rank - 1]) / 1000.0
 }
 
-/// Loads `addr` with `urls` over `connections` connections: the warm-up, then `seconds`.
+/// Loads `addr` with GETs of `paths` over `connections` connections: the warm-up, then
+/// `seconds`.
 async fn load(
     label: &str,
     addr: SocketAddr,
@@ -1057,7 +1074,19 @@ async fn load(
     connections: u32,
     seconds: u64,
 ) -> Measured {
-    let urls: Arc<Vec<Vec<u8>>> = Arc::new(paths.iter().map(|p| request(addr, p)).collect());
+    let requests = paths.iter().map(|p| request(addr, p)).collect();
+    load_requests(label, addr, requests, connections, seconds).await
+}
+
+/// Loads `addr` with raw `requests`, round-robin, over `connections` connections.
+async fn load_requests(
+    label: &str,
+    addr: SocketAddr,
+    requests: Vec<Vec<u8>>,
+    connections: u32,
+    seconds: u64,
+) -> Measured {
+    let urls: Arc<Vec<Vec<u8>>> = Arc::new(requests);
     let next = Arc::new(AtomicUsize::new(0));
     let measure_from = Instant::now() + WARM_UP;
     let window = Duration::from_secs(seconds);
@@ -1133,6 +1162,106 @@ async fn compare(cli: &Cli, q: &Query, ours: SocketAddr, datasette: SocketAddr) 
         name: q.name,
         result: Ok((a, b)),
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// Prediction endpoints
+
+/// `--predict`: `POST /api/v1/predict` and `GET /api/v1/pairs/{id}/prediction` of our
+/// server on the database's newest model, at one connection and at `--connections`.
+fn predict_bench(cli: &Cli) -> Result<()> {
+    ensure!(
+        cli.server.is_file(),
+        "no server at {} (cargo build --release -p urbanflow-api, or pass --server)",
+        cli.server.display()
+    );
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let ours = start_ours(cli)?;
+    let addr = ours.addr;
+    let rows = rt.block_on(async {
+        let health = get_json(addr, "/api/v1/health").await?;
+        let model = health["prediction_model"]["version"]
+            .as_str()
+            .map(str::to_string)
+            .context("the database has no prediction model: run `urbanflow train --db` on it first")?;
+        log!("urbanflow-api on {addr}, model {model}");
+        // Stored pairs at a moment 2.5 s into the frames both vehicles share.
+        let pairs = get_json(addr, "/api/v1/pairs?limit=400").await?;
+        let mut fps_of = std::collections::HashMap::new();
+        let mut gets = Vec::new();
+        for p in pairs["pairs"].as_array().into_iter().flatten() {
+            if gets.len() >= 64 {
+                break;
+            }
+            let (Some(id), Some(rec)) = (p["id"].as_i64(), p["recording_id"].as_i64()) else {
+                continue;
+            };
+            let d = get_json(addr, &format!("/api/v1/pairs/{id}")).await?;
+            let fps = match fps_of.get(&rec) {
+                Some(&f) => f,
+                None => {
+                    let r = get_json(addr, &format!("/api/v1/recordings/{rec}")).await?;
+                    let f = r["fps"].as_f64().unwrap_or(30.0);
+                    fps_of.insert(rec, f);
+                    f
+                }
+            };
+            let (from, to) = (
+                d["window"]["from_frame"].as_i64().unwrap_or(0),
+                d["window"]["to_frame"].as_i64().unwrap_or(0),
+            );
+            let frame = from + (2.5 * fps).ceil() as i64;
+            if frame < to {
+                gets.push(format!("/api/v1/pairs/{id}/prediction?frame={frame}"));
+            }
+        }
+        ensure!(!gets.is_empty(), "no stored pair shares 2.5 s of frames");
+        // A client's states: two vehicles approaching the centre, 2 s at 10 Hz.
+        let state = |x: f64, y: f64, vx: f64, vy: f64| {
+            serde_json::json!({"x_m": x, "y_m": y, "vx_mps": vx, "vy_mps": vy, "heading_rad": vy.atan2(vx)})
+        };
+        let rec = *fps_of.keys().next().unwrap_or(&1);
+        let body = serde_json::json!({
+            "recording_id": rec,
+            "target": (0..21).map(|k| state(-50.0 + k as f64, -1.75, 10.0, 0.0)).collect::<Vec<_>>(),
+            "other": (0..21).map(|k| state(1.75, -60.0 + k as f64, 0.0, 10.0)).collect::<Vec<_>>(),
+        })
+        .to_string();
+        let posts = vec![post_request(addr, "/api/v1/predict", &body)];
+        let gets: Vec<Vec<u8>> = gets.iter().map(|p| request(addr, p)).collect();
+        let mut rows = Vec::new();
+        for (name, reqs) in [("POST /api/v1/predict", posts), ("GET /api/v1/pairs/{id}/prediction", gets)] {
+            for n in [1, cli.connections] {
+                log!("{name}, {n} connection(s)");
+                let m = load_requests(name, addr, reqs.clone(), n, cli.seconds).await;
+                rows.push((name, n, m));
+            }
+        }
+        anyhow::Ok(rows)
+    })?;
+    drop(ours);
+    if cli.json {
+        let v: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|(name, n, m)| {
+                serde_json::json!({"endpoint": name, "connections": n, "rps": round(m.rps, 1),
+                    "p50_ms": round(m.p50_ms, 3), "p99_ms": round(m.p99_ms, 3), "failed": m.failed})
+            })
+            .collect();
+        println!("{}", serde_json::to_string(&v)?);
+    } else {
+        println!("| endpoint | connections | requests/s | p50 ms | p99 ms | failed |");
+        println!("|---|---|---|---|---|---|");
+        for (name, n, m) in &rows {
+            println!(
+                "| {name} | {n} | {:.1} | {:.2} | {:.2} | {} |",
+                m.rps, m.p50_ms, m.p99_ms, m.failed
+            );
+        }
+    }
+    Ok(())
 }
 
 // ---------------------------------------------------------------------------------------

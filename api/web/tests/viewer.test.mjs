@@ -51,7 +51,7 @@ async function waitUp(url, ms) {
 }
 
 before(async () => {
-  for (const b of ['urbanflow-ingest', 'urbanflow-api']) {
+  for (const b of ['urbanflow-ingest', 'urbanflow-api', 'urbanflow']) {
     assert.ok(existsSync(join(BIN, b)), `${join(BIN, b)} is missing: build the workspace first`);
   }
   assert.ok(existsSync(CHROMIUM), `${CHROMIUM} is missing: run scripts/setup.sh`);
@@ -60,6 +60,10 @@ before(async () => {
     'synth-db', '--scenario', 'four_way', '--first-seed', '7', '--recordings', '1', '--seconds', '20',
     '--db', join(dir, 'v.db'), '--data-dir', join(dir, 'data'),
   ], { stdio: ['ignore', 'ignore', 'inherit'] });
+  // A small prediction model (one epoch) so that a selected pair shows its prediction.
+  execFileSync(join(BIN, 'urbanflow'), [
+    'train', '--db', join(dir, 'v.db'), '--out', join(dir, 'models'), '--epochs', '1',
+  ], { stdio: ['ignore', 'ignore', 'inherit'], env: { ...process.env, RUST_LOG: 'warn' } });
   const port = await freePort();
   base = `http://127.0.0.1:${port}`;
   server = spawn(join(BIN, 'urbanflow-api'), ['--db', join(dir, 'v.db'), '--data-dir', join(dir, 'data'), '--listen', `127.0.0.1:${port}`], { stdio: ['ignore', 'ignore', 'inherit'] });
@@ -254,6 +258,42 @@ test('selecting a pair plays just that interaction and marks the conflict point'
   await page.screenshot({ path: join(SHOTS, 'pair.png') });
   await page.click('#clear-pair');
   assert.equal(await page.evaluate(() => window.viewer.pair), null);
+  await page.close();
+});
+
+test('a selected pair shows each vehicle\'s predicted path against what happened', async () => {
+  const health = await (await fetch(`${base}/api/v1/health`)).json();
+  assert.ok(health.prediction_model, 'the test database has a model');
+  // A pair whose vehicles share more than 3 s: past the 2 s history there is a moment
+  // to predict from.
+  const { pairs } = await (await fetch(`${base}/api/v1/pairs?recording=1&limit=1000`)).json();
+  let chosen = null;
+  for (const p of pairs) {
+    const d = await (await fetch(`${base}/api/v1/pairs/${p.id}`)).json();
+    if (d.window.to_frame - d.window.from_frame > 3.5 * 30) { chosen = d; break; }
+  }
+  assert.ok(chosen, 'a pair with a long enough shared window');
+  const page = await open('#/recording/1');
+  await page.click(`#pairs tr[data-pair="${chosen.id}"]`);
+  await page.waitForFunction(() => window.viewer.pair !== null, null, { timeout: 10000 });
+  await page.waitForFunction(() => window.viewer.prediction !== null, null, { timeout: 20000 });
+  await page.evaluate(() => document.getElementById('play').click()); // pause
+  const pred = await page.evaluate(() => window.viewer.prediction);
+  assert.equal(pred.pair, chosen.id);
+  assert.equal(pred.predictions.length, 2);
+  for (const p of pred.predictions) {
+    assert.equal(p.trajectory.length, 30);
+    assert.ok(p.actual.length > 0);
+    const total = p.directions.reduce((a, d) => a + d.probability, 0);
+    assert.ok(Math.abs(total - 1) < 1e-3);
+  }
+  const note = await page.textContent('#prediction');
+  assert.match(note, /Prediction at frame \d+/);
+  // The dashed path is drawn: magenta pixels along the predicted points.
+  const pts = await page.evaluate(() => window.viewer.prediction.predictions.flatMap((p) => p.trajectory.slice(2, 28).map((q) => window.viewer.toPx(q.x_m, q.y_m))));
+  const px = await pixels(page, 'vehicles', pts);
+  assert.ok(px.some((c) => near(c, [255, 0, 255], 60)), 'magenta along the predicted path');
+  await page.screenshot({ path: join(SHOTS, 'prediction.png') });
   await page.close();
 });
 
