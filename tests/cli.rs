@@ -39,7 +39,7 @@ fn migrate_then_info() {
         "--db".as_ref(),
         db,
     ]));
-    assert!(String::from_utf8_lossy(&stdout).contains("schema version 2"));
+    assert!(String::from_utf8_lossy(&stdout).contains("schema version 3"));
     let stdout = succeeds(urbanflow([
         OsStr::new("db"),
         "info".as_ref(),
@@ -239,4 +239,45 @@ fn evaluate_prediction_needs_pairs_and_says_so() {
         "0.1".as_ref(),
     ]));
     assert!(err.contains("--history-s"), "{err}");
+}
+
+#[test]
+fn training_needs_pairs_and_bad_model_files_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("t.db");
+    succeeds(urbanflow([
+        OsStr::new("db"),
+        "migrate".as_ref(),
+        "--db".as_ref(),
+        db.as_os_str(),
+    ]));
+    let out = dir.path().join("models");
+    let err = fails(urbanflow([
+        OsStr::new("train"),
+        "--db".as_ref(),
+        db.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]));
+    assert!(err.contains("no training samples"), "{err}");
+    // A model file that is not one, a folder without any.
+    std::fs::create_dir_all(&out).unwrap();
+    let err = fails(urbanflow([
+        OsStr::new("evaluate-prediction"),
+        "--db".as_ref(),
+        db.as_os_str(),
+        "--models".as_ref(),
+        out.as_os_str(),
+    ]));
+    assert!(err.contains("no model file"), "{err}");
+    let junk = out.join("x.ufpm");
+    std::fs::write(&junk, b"not a model").unwrap();
+    let err = fails(urbanflow([
+        OsStr::new("evaluate-prediction"),
+        "--db".as_ref(),
+        db.as_os_str(),
+        "--models".as_ref(),
+        junk.as_os_str(),
+    ]));
+    assert!(err.contains("x.ufpm is not an UrbanFlow model file"), "{err}");
 }

@@ -55,7 +55,7 @@ enum Command {
         #[arg(long, default_value_t = 7)]
         seed: u64,
         /// Training epochs of each network.
-        #[arg(long, default_value_t = 20)]
+        #[arg(long, default_value_t = 12)]
         epochs: usize,
         #[arg(long)]
         json: bool,
@@ -78,7 +78,7 @@ enum Command {
         /// With --train: the seed and epochs.
         #[arg(long, default_value_t = 7)]
         seed: u64,
-        #[arg(long, default_value_t = 20)]
+        #[arg(long, default_value_t = 12)]
         epochs: usize,
         #[arg(long)]
         json: bool,

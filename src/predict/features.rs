@@ -9,8 +9,8 @@
 //! box, whether on an arm's entry side, the road coordinates s and d (m), the lane as
 //! one-hot flags (lane 1, 2, 3 or more; entry lanes count from the centre line), and the
 //! time to reach the centre at the current speed (s, at most 30); then the number of
-//! entry lanes of the target's approach and whether it has more entry than exit lanes
-//! (a turn bay).
+//! entry lanes of the target's approach, whether it has more entry than exit lanes (a
+//! turn bay), and which directions it offers (the site has an exit arm that way).
 
 use super::samples::{Context, Sample, State};
 use burn::tensor::backend::Backend;
@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 /// Features per vehicle and step.
 pub const PER_VEHICLE: usize = 16;
 /// Features per step.
-pub const FEATURES: usize = 2 * PER_VEHICLE + 2;
+pub const FEATURES: usize = 2 * PER_VEHICLE + 5;
 
 /// The features' names, in order (recorded with every model).
 pub fn feature_names() -> Vec<String> {
@@ -35,6 +35,9 @@ pub fn feature_names() -> Vec<String> {
     }
     out.push("target.lanes_in".into());
     out.push("target.bay".into());
+    for d in ["gs", "tl", "tr"] {
+        out.push(format!("target.offers_{d}"));
+    }
     out
 }
 
@@ -117,6 +120,9 @@ pub fn raw_features(s: &Sample) -> Vec<[f32; FEATURES]> {
             f[PER_VEHICLE..2 * PER_VEHICLE].copy_from_slice(&vehicle_features(b, &frame));
             f[2 * PER_VEHICLE] = s.context.lanes_in as f32;
             f[2 * PER_VEHICLE + 1] = f32::from(s.context.lanes_in > s.context.lanes_out);
+            for (k, r) in s.context.references.iter().enumerate() {
+                f[2 * PER_VEHICLE + 2 + k] = f32::from(r.is_some());
+            }
             f
         })
         .collect()
@@ -250,6 +256,7 @@ mod tests {
         assert!(other[1] < -30.0 && (other[3] - 10.0).abs() < 1e-4, "{other:?}");
         assert_eq!(now[2 * PER_VEHICLE], 2.0);
         assert_eq!(now[2 * PER_VEHICLE + 1], 1.0, "two lanes in, one out: a bay");
+        assert_eq!(&now[2 * PER_VEHICLE + 2..], &[1.0, 1.0, 1.0], "four arms: every direction");
         let frame = ApproachFrame::of(&s[0].context);
         let back = frame.to_world(frame.to_local([3.0, 4.0]));
         assert!((back[0] - 3.0).abs() < 1e-12 && (back[1] - 4.0).abs() < 1e-12);

@@ -65,7 +65,7 @@ impl Default for IntentTrainConfig {
         IntentTrainConfig {
             seed: 7,
             hidden: 64,
-            epochs: 20,
+            epochs: 12,
             batch: 64,
             learning_rate: 2e-3,
         }

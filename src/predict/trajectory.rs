@@ -111,7 +111,7 @@ impl Default for TrajectoryTrainConfig {
         TrajectoryTrainConfig {
             seed: 7,
             hidden: 64,
-            epochs: 20,
+            epochs: 12,
             batch: 64,
             learning_rate: 2e-3,
         }
