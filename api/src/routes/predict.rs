@@ -12,6 +12,7 @@ use axum::http::Uri;
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
 use urbanflow::predict::bundle::{self, Bundle, ModelMetadata};
@@ -32,6 +33,8 @@ pub fn router() -> Router<AppState> {
 #[derive(Default)]
 pub struct ModelSlot {
     loaded: RwLock<Option<(i64, Arc<Loaded>)>>,
+    /// The sites of the recordings asked about, parsed once (recordings never change).
+    sites: RwLock<HashMap<i64, Option<Arc<SiteModel>>>>,
 }
 
 /// A loaded model: one copy per core (a network keeps per-call state, so one copy runs
@@ -131,19 +134,37 @@ struct PredictAnswer {
     history_s: f64,
 }
 
-async fn site_of(state: &AppState, id: RecordingId) -> Result<Option<SiteModel>, ApiError> {
+/// The site of recording `id` (404 when there is no such recording).
+async fn site_of(state: &AppState, id: RecordingId) -> Result<Option<Arc<SiteModel>>, ApiError> {
+    let cached = state
+        .models
+        .sites
+        .read()
+        .unwrap_or_else(|e| e.into_inner())
+        .get(&id.0)
+        .cloned();
+    if let Some(site) = cached {
+        return Ok(site);
+    }
     state.recording(id).await?;
-    Ok(state.store.recording_site(id).await?)
+    let site = state.store.recording_site(id).await?.map(Arc::new);
+    state
+        .models
+        .sites
+        .write()
+        .unwrap_or_else(|e| e.into_inner())
+        .insert(id.0, site.clone());
+    Ok(site)
 }
 
 /// Runs the model off the async threads.
 async fn run(
     model: Arc<Loaded>,
-    site: Option<SiteModel>,
+    site: Option<Arc<SiteModel>>,
     target: Vec<VehicleState>,
     other: Vec<VehicleState>,
 ) -> Result<Prediction, ApiError> {
-    tokio::task::spawn_blocking(move || model.with(|b| b.predict(site.as_ref(), &target, &other)))
+    tokio::task::spawn_blocking(move || model.with(|b| b.predict(site.as_deref(), &target, &other)))
         .await
         .map_err(|e| ApiError::Internal(e.into()))?
         .map_err(|e| ApiError::Unprocessable(e.to_string()))
@@ -223,7 +244,7 @@ async fn pair_prediction(
     let rec = pair.recording_id;
     let known = state.recording(rec).await?;
     let model = state.models.current(&state.store).await?;
-    let site = state.store.recording_site(rec).await?;
+    let site = site_of(&state, rec).await?;
     let fps = known.fps;
     let need = model.history_len();
     let horizon = model.meta.horizon_len;
