@@ -279,5 +279,8 @@ fn training_needs_pairs_and_bad_model_files_are_named() {
         "--models".as_ref(),
         junk.as_os_str(),
     ]));
-    assert!(err.contains("x.ufpm is not an UrbanFlow model file"), "{err}");
+    assert!(
+        err.contains("x.ufpm is not an UrbanFlow model file"),
+        "{err}"
+    );
 }

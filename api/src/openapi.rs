@@ -400,7 +400,8 @@ fn operation(op: &Operation) -> Value {
         "500": error_response("An internal error (details are logged, not sent)."),
     });
     if op.model {
-        responses["503"] = error_response("No prediction model is trained yet (`urbanflow train`).");
+        responses["503"] =
+            error_response("No prediction model is trained yet (`urbanflow train`).");
         responses["422"] = error_response(
             "A history the model cannot use (too short, not finite, not near the site).",
         );
@@ -524,7 +525,14 @@ fn components() -> Value {
             "trajectory": {"type": "array", "items": {"$ref": "#/components/schemas/PredictedPoint"}},
             "history_s": num,
         }),
-        &["model_version", "directions", "most_likely", "target_first_probability", "trajectory_variant", "trajectory"],
+        &[
+            "model_version",
+            "directions",
+            "most_likely",
+            "target_first_probability",
+            "trajectory_variant",
+            "trajectory",
+        ],
     );
     let with_points = json!({"allOf": [{"$ref": "#/components/schemas/Track"}, object(json!({"points": {"$ref": "#/components/schemas/PointColumns"}}), &["points"])]});
     let column = |items: Value| json!({"type": "array", "items": items});
@@ -597,7 +605,13 @@ fn components() -> Value {
 }
 
 /// The schemas of the prediction endpoints.
-fn prediction_schemas(vehicle_state: Value, prediction: Value, maneuver: Value, int: Value, num: Value) -> Value {
+fn prediction_schemas(
+    vehicle_state: Value,
+    prediction: Value,
+    maneuver: Value,
+    int: Value,
+    num: Value,
+) -> Value {
     let pair_target = object(
         json!({
             "target_vehicle": int, "other_vehicle": int,
@@ -605,7 +619,13 @@ fn prediction_schemas(vehicle_state: Value, prediction: Value, maneuver: Value, 
             "actual_direction": maneuver,
             "actual_first": {"type": "boolean"},
         }),
-        &["target_vehicle", "other_vehicle", "actual", "actual_direction", "actual_first"],
+        &[
+            "target_vehicle",
+            "other_vehicle",
+            "actual",
+            "actual_direction",
+            "actual_first",
+        ],
     );
     let predictions = json!({"type": "array", "minItems": 2, "maxItems": 2, "items": {"allOf": [prediction.clone(), pair_target]}});
     json!({

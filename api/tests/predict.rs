@@ -209,7 +209,10 @@ fn histories(n: usize) -> (Vec<Value>, Vec<Value>) {
 }
 
 fn error_message(v: &Value) -> String {
-    v["error"]["message"].as_str().unwrap_or_default().to_string()
+    v["error"]["message"]
+        .as_str()
+        .unwrap_or_default()
+        .to_string()
 }
 
 #[tokio::test]
@@ -221,7 +224,10 @@ async fn predict_answers_from_recent_states() {
     assert_eq!(status, StatusCode::OK, "{v}");
     let dirs = v["directions"].as_array().unwrap();
     assert_eq!(dirs.len(), 3);
-    let total: f64 = dirs.iter().map(|d| d["probability"].as_f64().unwrap()).sum();
+    let total: f64 = dirs
+        .iter()
+        .map(|d| d["probability"].as_f64().unwrap())
+        .sum();
     assert!((total - 1.0).abs() < 1e-4, "{v}");
     let p = v["target_first_probability"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&p));
@@ -243,8 +249,16 @@ async fn malformed_histories_are_refused_with_reasons() {
     let f = fixture(true).await;
     let (target, other) = histories(21);
     let cases: Vec<(String, StatusCode, &str)> = vec![
-        ("not json".into(), StatusCode::BAD_REQUEST, "not a prediction request"),
-        (json!({"target": target}).to_string(), StatusCode::BAD_REQUEST, "missing field `other`"),
+        (
+            "not json".into(),
+            StatusCode::BAD_REQUEST,
+            "not a prediction request",
+        ),
+        (
+            json!({"target": target}).to_string(),
+            StatusCode::BAD_REQUEST,
+            "missing field `other`",
+        ),
         (
             json!({"target": [{"x_m": 1.0}], "other": other}).to_string(),
             StatusCode::BAD_REQUEST,
@@ -278,7 +292,11 @@ async fn malformed_histories_are_refused_with_reasons() {
     }
     let mut far = target.clone();
     far[3]["x_m"] = json!(1.0e7);
-    let (got, v) = post(&f.state, &json!({"target": far, "other": other}).to_string()).await;
+    let (got, v) = post(
+        &f.state,
+        &json!({"target": far, "other": other}).to_string(),
+    )
+    .await;
     assert_eq!(got, StatusCode::UNPROCESSABLE_ENTITY, "{v}");
     assert!(error_message(&v).contains("target state 3"), "{v}");
 }
@@ -288,7 +306,10 @@ async fn a_stored_pair_is_predicted_at_a_frame_with_what_happened() {
     let f = fixture(true).await;
     let (status, v) = get(&f.state, "/api/v1/pairs/1/prediction?frame=120").await;
     assert_eq!(status, StatusCode::OK, "{v}");
-    assert_eq!((v["pair_id"].as_i64(), v["frame"].as_i64()), (Some(1), Some(120)));
+    assert_eq!(
+        (v["pair_id"].as_i64(), v["frame"].as_i64()),
+        (Some(1), Some(120))
+    );
     let p = v["predictions"].as_array().unwrap();
     assert_eq!(p.len(), 2);
     assert_eq!(p[0]["target_vehicle"], 1_000_001);
@@ -299,12 +320,18 @@ async fn a_stored_pair_is_predicted_at_a_frame_with_what_happened() {
     // What happened: car 1 three seconds after frame 120 (x = -20 m) is at x = 10 m.
     let actual = p[0]["actual"].as_array().unwrap();
     assert_eq!(actual.len(), 30);
-    assert!((actual[29]["x_m"].as_f64().unwrap() - 10.0).abs() < 1e-6, "{v}");
+    assert!(
+        (actual[29]["x_m"].as_f64().unwrap() - 10.0).abs() < 1e-6,
+        "{v}"
+    );
     assert_eq!(p[0]["trajectory"].as_array().unwrap().len(), 30);
     // Too early for a 2 s history, no frame, a bad frame, no such pair.
     let (s, v) = get(&f.state, "/api/v1/pairs/1/prediction?frame=30").await;
     assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{v}");
-    assert!(error_message(&v).contains("no 2 s history at frame 30"), "{v}");
+    assert!(
+        error_message(&v).contains("no 2 s history at frame 30"),
+        "{v}"
+    );
     let (s, v) = get(&f.state, "/api/v1/pairs/1/prediction").await;
     assert_eq!(s, StatusCode::BAD_REQUEST, "{v}");
     assert!(error_message(&v).contains("frame is required"), "{v}");

@@ -299,7 +299,11 @@ fn run(cli: Cli) -> Result<()> {
                 // was trained.
                 cfg = b.meta.sample.config();
                 test_every = b.meta.sample.test_every;
-                eprintln!("model {} ({} training recordings)", b.meta.version, b.meta.train_recordings.len());
+                eprintln!(
+                    "model {} ({} training recordings)",
+                    b.meta.version,
+                    b.meta.train_recordings.len()
+                );
             }
             let sets = evaluate::sample_sets(&store, &cfg, test_every).await?;
             store.close().await;

@@ -74,7 +74,9 @@ pub enum BundleError {
     },
     #[error("{what} is not an UrbanFlow model file ({why})")]
     Format { what: String, why: String },
-    #[error("model {version} was trained with {found} features, this build has {known}; retrain it with `urbanflow train`")]
+    #[error(
+        "model {version} was trained with {found} features, this build has {known}; retrain it with `urbanflow train`"
+    )]
     Features {
         version: String,
         found: usize,
@@ -162,7 +164,8 @@ pub fn from_bytes(bytes: &[u8], what: &str) -> Result<Bundle, BundleError> {
         let (len, tail) = rest
             .split_first_chunk::<8>()
             .ok_or_else(|| bad("it is truncated"))?;
-        let len = usize::try_from(u64::from_le_bytes(*len)).map_err(|_| bad("a length overflows"))?;
+        let len =
+            usize::try_from(u64::from_le_bytes(*len)).map_err(|_| bad("a length overflows"))?;
         if tail.len() < len {
             return Err(bad("it is truncated"));
         }
@@ -216,7 +219,12 @@ pub fn from_bytes(bytes: &[u8], what: &str) -> Result<Bundle, BundleError> {
 
 /// Writes a model file named after its version into `dir` (created when missing), and
 /// its metadata beside it as `<version>.json`; returns the model file's path.
-pub fn write(dir: &Path, version: &str, bytes: &[u8], meta: &ModelMetadata) -> Result<PathBuf, BundleError> {
+pub fn write(
+    dir: &Path,
+    version: &str,
+    bytes: &[u8],
+    meta: &ModelMetadata,
+) -> Result<PathBuf, BundleError> {
     let io = |path: &Path| {
         let path = path.to_path_buf();
         move |source| BundleError::Io { path, source }
@@ -246,7 +254,9 @@ pub fn read(path: &Path) -> Result<Bundle, BundleError> {
             .filter(|p| p.extension().is_some_and(|x| x == EXTENSION))
             .collect();
         files.sort();
-        files.pop().ok_or_else(|| BundleError::NoneIn(path.to_path_buf()))?
+        files
+            .pop()
+            .ok_or_else(|| BundleError::NoneIn(path.to_path_buf()))?
     } else {
         path.to_path_buf()
     };
@@ -338,10 +348,16 @@ pub(crate) mod tests {
             assert_eq!(a.predict(&s, &dirs, 30), b.predict(&s, &dirs, 30));
         }
         // Truncated, not a model, an empty folder: clear errors.
-        let cut = from_bytes(&bytes[..bytes.len() - 10], "cut.ufpm").err().unwrap();
+        let cut = from_bytes(&bytes[..bytes.len() - 10], "cut.ufpm")
+            .err()
+            .unwrap();
         assert!(cut.to_string().contains("truncated"), "{cut}");
         let junk = from_bytes(b"PK\x03\x04 a zip", "junk.ufpm").err().unwrap();
-        assert!(junk.to_string().contains("junk.ufpm is not an UrbanFlow model file"), "{junk}");
+        assert!(
+            junk.to_string()
+                .contains("junk.ufpm is not an UrbanFlow model file"),
+            "{junk}"
+        );
         let empty = tempfile::tempdir().unwrap();
         let none = read(empty.path()).err().unwrap();
         assert!(none.to_string().contains("no model file"), "{none}");

@@ -185,7 +185,11 @@ pub struct Models {
 pub fn train_models(train: &[&Sample], cfg: &TrainConfig, horizon_len: usize) -> Models {
     let t0 = std::time::Instant::now();
     let timed = |what: &str, t: std::time::Instant| {
-        tracing::info!(network = what, seconds = t.elapsed().as_secs_f64(), "trained");
+        tracing::info!(
+            network = what,
+            seconds = t.elapsed().as_secs_f64(),
+            "trained"
+        );
     };
     let (intent, trajectory) = std::thread::scope(|scope| {
         // The intention network and the plain variant on one thread, the two variants
@@ -299,8 +303,7 @@ pub fn intention_report(sets: &SampleSets, model: &IntentModel) -> IntentionRepo
             .filter(|s| keep(s))
             .map(|s| prior(s) == s.direction)
             .collect();
-        (!hits.is_empty())
-            .then(|| hits.iter().filter(|&&h| h).count() as f64 / hits.len() as f64)
+        (!hits.is_empty()).then(|| hits.iter().filter(|&&h| h).count() as f64 / hits.len() as f64)
     };
     let by_distance = (0..6)
         .map(|k| {
@@ -427,6 +430,9 @@ pub fn format_table(r: &PredictionReport) -> String {
     out.push_str(
         "(metres, on the held-out recordings; \"(true)\": told the direction the target took)\n",
     );
+    if r.test_samples == 0 {
+        out.push_str("no held-out samples: the figures need more recordings with pairs (every --test-every-th one by id is held out)\n");
+    }
     if let Some(t) = r.train_seconds {
         let _ = writeln!(out, "networks trained in {t:.1} s");
     }

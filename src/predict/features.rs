@@ -25,8 +25,21 @@ pub const FEATURES: usize = 2 * PER_VEHICLE + 5;
 /// The features' names, in order (recorded with every model).
 pub fn feature_names() -> Vec<String> {
     let per = [
-        "x_m", "y_m", "vx_mps", "vy_mps", "cos_heading", "sin_heading", "dist_center_m",
-        "speed_mps", "in_box", "on_entry", "s_m", "d_m", "lane_1", "lane_2", "lane_3_or_more",
+        "x_m",
+        "y_m",
+        "vx_mps",
+        "vy_mps",
+        "cos_heading",
+        "sin_heading",
+        "dist_center_m",
+        "speed_mps",
+        "in_box",
+        "on_entry",
+        "s_m",
+        "d_m",
+        "lane_1",
+        "lane_2",
+        "lane_3_or_more",
         "time_to_center_s",
     ];
     let mut out = Vec::with_capacity(FEATURES);
@@ -84,7 +97,11 @@ fn vehicle_features(s: &State, frame: &ApproachFrame) -> [f32; PER_VEHICLE] {
             r.s_m.clamp(-100.0, 100.0),
             r.d_m,
             // Entry lanes only (exit lanes are numbered after them).
-            if r.d_m > 0.0 { f64::from(r.lane_id.0) } else { 0.0 },
+            if r.d_m > 0.0 {
+                f64::from(r.lane_id.0)
+            } else {
+                0.0
+            },
         ),
         None => (0.0, 0.0, 0.0, 0.0, 0.0),
     };
@@ -244,7 +261,10 @@ mod tests {
         // from x < 0, at y = -2 (right of the centre line, entry lane 1).
         let f = raw_features(&s[0]);
         let now = f[f.len() - 1];
-        assert!((now[0] + 40.0).abs() < 1e-4 && (now[1] + 2.0).abs() < 1e-4, "{now:?}");
+        assert!(
+            (now[0] + 40.0).abs() < 1e-4 && (now[1] + 2.0).abs() < 1e-4,
+            "{now:?}"
+        );
         assert!((now[2] - 10.0).abs() < 1e-4 && now[3].abs() < 1e-4);
         assert_eq!((now[8], now[9]), (0.0, 1.0));
         assert_eq!((now[12], now[13], now[14]), (1.0, 0.0, 0.0), "lane 1");
@@ -253,10 +273,21 @@ mod tests {
         // Car 2 comes from the south: in car 1's frame it is to the right (y < 0) and
         // drives towards +y.
         let other = &now[PER_VEHICLE..];
-        assert!(other[1] < -30.0 && (other[3] - 10.0).abs() < 1e-4, "{other:?}");
+        assert!(
+            other[1] < -30.0 && (other[3] - 10.0).abs() < 1e-4,
+            "{other:?}"
+        );
         assert_eq!(now[2 * PER_VEHICLE], 2.0);
-        assert_eq!(now[2 * PER_VEHICLE + 1], 1.0, "two lanes in, one out: a bay");
-        assert_eq!(&now[2 * PER_VEHICLE + 2..], &[1.0, 1.0, 1.0], "four arms: every direction");
+        assert_eq!(
+            now[2 * PER_VEHICLE + 1],
+            1.0,
+            "two lanes in, one out: a bay"
+        );
+        assert_eq!(
+            &now[2 * PER_VEHICLE + 2..],
+            &[1.0, 1.0, 1.0],
+            "four arms: every direction"
+        );
         let frame = ApproachFrame::of(&s[0].context);
         let back = frame.to_world(frame.to_local([3.0, 4.0]));
         assert!((back[0] - 3.0).abs() < 1e-12 && (back[1] - 4.0).abs() < 1e-12);

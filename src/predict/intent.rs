@@ -151,7 +151,12 @@ pub fn train(samples: &[&Sample], cfg: &IntentTrainConfig) -> IntentModel {
             net = optim.step(lr, net, grads);
         }
         losses.push(total / batches.max(1) as f32);
-        tracing::debug!(network = "intention", epoch, loss = total / batches.max(1) as f32, "epoch");
+        tracing::debug!(
+            network = "intention",
+            epoch,
+            loss = total / batches.max(1) as f32,
+            "epoch"
+        );
     }
     IntentModel {
         net: net.valid(),
@@ -182,7 +187,8 @@ impl IntentModel {
 
     /// The network's weights (burn's binary record at full precision).
     pub fn weights(&self) -> Result<Vec<u8>, burn::record::RecorderError> {
-        BinBytesRecorder::<FullPrecisionSettings>::default().record(self.net.clone().into_record(), ())
+        BinBytesRecorder::<FullPrecisionSettings>::default()
+            .record(self.net.clone().into_record(), ())
     }
 
     /// A network saved by [`IntentModel::weights`] with the normalisation and

@@ -15,7 +15,11 @@ const REACH_M: f64 = 120.0;
 const STEP_M: f64 = 1.0;
 
 /// The exit arm a `direction` from `entry` leads to, when the site has one.
-pub fn exit_arm<'a>(site: &'a SiteModel, entry: &SiteArm, direction: Maneuver) -> Option<&'a SiteArm> {
+pub fn exit_arm<'a>(
+    site: &'a SiteModel,
+    entry: &SiteArm,
+    direction: Maneuver,
+) -> Option<&'a SiteArm> {
     site.arms
         .iter()
         .filter(|a| a.id != entry.id)
@@ -67,7 +71,9 @@ pub fn path(
     for i in 0..n {
         let t = i as f64 / n as f64;
         let u = 1.0 - t;
-        out.push(p0 * (u * u * u) + p1 * (3.0 * u * u * t) + p2 * (3.0 * u * t * t) + p3 * (t * t * t));
+        out.push(
+            p0 * (u * u * u) + p1 * (3.0 * u * u * t) + p2 * (3.0 * u * t * t) + p3 * (t * t * t),
+        );
     }
     let mut r = exit.stop_line_m;
     while r <= REACH_M {
@@ -81,7 +87,9 @@ pub fn path(
 /// nearest to `p` (the last vertex repeats past the path's end).
 pub fn ahead(path: &[Vec2], p: Vec2, n: usize, spacing_m: f64) -> Vec<Vec2> {
     let Some(nearest) = (0..path.len()).min_by(|&a, &b| {
-        (path[a] - p).norm_squared().total_cmp(&(path[b] - p).norm_squared())
+        (path[a] - p)
+            .norm_squared()
+            .total_cmp(&(path[b] - p).norm_squared())
     }) else {
         return vec![p; n];
     };
@@ -124,8 +132,15 @@ mod tests {
             let last = p[p.len() - 1];
             // Starts 120 m out on the west arm in entry lane 1 (1.75 m to the right of
             // the centre line, driving east: y = -1.75).
-            assert!((first.x + 120.0).abs() < 1e-9 && (first.y + 1.75).abs() < 1e-9, "{first:?}");
-            let exit = site.arms.iter().find(|a| a.heading_deg == out_heading).unwrap();
+            assert!(
+                (first.x + 120.0).abs() < 1e-9 && (first.y + 1.75).abs() < 1e-9,
+                "{first:?}"
+            );
+            let exit = site
+                .arms
+                .iter()
+                .find(|a| a.heading_deg == out_heading)
+                .unwrap();
             let (r, d) = exit.local(last);
             assert!(r > 119.0, "{dir:?} ends at {last:?}");
             assert!((d + 1.75).abs() < 1e-6, "{dir:?}: exit lane offset {d}");
@@ -140,7 +155,14 @@ mod tests {
     fn points_ahead_follow_the_path_from_the_nearest_vertex() {
         let line: Vec<Vec2> = (0..50).map(|i| Vec2::new(i as f64, 0.0)).collect();
         let a = ahead(&line, Vec2::new(10.2, 3.0), 3, 4.0);
-        assert_eq!(a, [Vec2::new(14.0, 0.0), Vec2::new(18.0, 0.0), Vec2::new(22.0, 0.0)]);
+        assert_eq!(
+            a,
+            [
+                Vec2::new(14.0, 0.0),
+                Vec2::new(18.0, 0.0),
+                Vec2::new(22.0, 0.0)
+            ]
+        );
         // Past the end the last vertex repeats.
         let b = ahead(&line, Vec2::new(47.0, 0.0), 2, 4.0);
         assert_eq!(b, [Vec2::new(49.0, 0.0), Vec2::new(49.0, 0.0)]);

@@ -526,9 +526,15 @@ pub(crate) mod tests {
         assert_eq!(first.context.lanes_in, 2);
         let gs = first.context.references[0].as_ref().unwrap();
         assert_eq!(gs.len(), REFERENCE_POINTS);
-        assert!((gs[0][0] - (-36.0)).abs() < 1e-6 && (gs[0][1] + 1.75).abs() < 1e-6, "{gs:?}");
+        assert!(
+            (gs[0][0] - (-36.0)).abs() < 1e-6 && (gs[0][1] + 1.75).abs() < 1e-6,
+            "{gs:?}"
+        );
         let tl = first.context.references[1].as_ref().unwrap();
-        assert!(tl[9][1] > gs[9][1] - 1e-9, "the left turn bends north: {tl:?}");
+        assert!(
+            tl[9][1] > gs[9][1] - 1e-9,
+            "the left turn bends north: {tl:?}"
+        );
         let second = s.iter().find(|x| x.target == TrackId(2)).unwrap();
         assert_eq!(second.direction, Maneuver::TurningLeft);
         assert!(!second.target_first);

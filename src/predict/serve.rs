@@ -14,7 +14,9 @@ use serde::Serialize;
 /// Why a request cannot be answered.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum InputError {
-    #[error("{which} has {got} states; the model needs at least {need} ({seconds} s at 10 Hz, oldest first)")]
+    #[error(
+        "{which} has {got} states; the model needs at least {need} ({seconds} s at 10 Hz, oldest first)"
+    )]
     TooShort {
         which: &'static str,
         got: usize,
@@ -23,7 +25,9 @@ pub enum InputError {
     },
     #[error("{which} state {index} has a value that is not a finite number")]
     NotFinite { which: &'static str, index: usize },
-    #[error("{which} state {index} is {dist_m:.0} m from the intersection centre; states are world metres from it")]
+    #[error(
+        "{which} state {index} is {dist_m:.0} m from the intersection centre; states are world metres from it"
+    )]
     FarOff {
         which: &'static str,
         index: usize,
@@ -63,7 +67,12 @@ pub struct Prediction {
 /// States farther than this from the centre are not of this site (or not in metres).
 const FAR_M: f64 = 2_000.0;
 
-fn check(which: &'static str, states: &[State], need: usize, seconds: f64) -> Result<(), InputError> {
+fn check(
+    which: &'static str,
+    states: &[State],
+    need: usize,
+    seconds: f64,
+) -> Result<(), InputError> {
     if states.len() < need {
         return Err(InputError::TooShort {
             which,
@@ -79,7 +88,11 @@ fn check(which: &'static str, states: &[State], need: usize, seconds: f64) -> Re
         }
         let dist_m = s.dist_center_m();
         if dist_m > FAR_M {
-            return Err(InputError::FarOff { which, index, dist_m });
+            return Err(InputError::FarOff {
+                which,
+                index,
+                dist_m,
+            });
         }
     }
     Ok(())
@@ -108,7 +121,9 @@ impl Bundle {
             states[states.len() - need..]
                 .iter()
                 .map(|s| State {
-                    road: s.road.or_else(|| State::located(site, [s.x_m, s.y_m], [0.0; 2], 0.0).road),
+                    road: s
+                        .road
+                        .or_else(|| State::located(site, [s.x_m, s.y_m], [0.0; 2], 0.0).road),
                     ..*s
                 })
                 .collect()
@@ -139,7 +154,9 @@ impl Bundle {
             .or_else(|| self.trajectory.last())
             .expect("a model set has trajectory networks");
         let dir = direction_class(most_likely).unwrap_or(0);
-        let path = model.predict(&[&sample], &[dir], model.horizon_len).remove(0);
+        let path = model
+            .predict(&[&sample], &[dir], model.horizon_len)
+            .remove(0);
         Ok(Prediction {
             model_version: self.meta.version.clone(),
             directions: DIRECTIONS
@@ -169,7 +186,10 @@ impl Bundle {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::predict::bundle::{self, tests::{meta_for, tiny_models}};
+    use crate::predict::bundle::{
+        self,
+        tests::{meta_for, tiny_models},
+    };
 
     #[test]
     fn a_loaded_model_answers_a_request_and_refuses_bad_histories() {
@@ -179,7 +199,9 @@ mod tests {
         let b = bundle::from_bytes(&bytes, "m").unwrap();
         let site = crate::site::tests::cross();
         let s = &owned[0];
-        let p = b.predict(Some(&site), &s.target_history, &s.other_history).unwrap();
+        let p = b
+            .predict(Some(&site), &s.target_history, &s.other_history)
+            .unwrap();
         assert_eq!(p.directions.len(), 3);
         let total: f32 = p.directions.iter().map(|d| d.probability).sum();
         assert!((total - 1.0).abs() < 1e-4);
@@ -193,13 +215,33 @@ mod tests {
         assert!((direct.first - p.target_first_probability).abs() < 1e-6);
         // Too short, not finite, far off.
         let short = b.predict(Some(&site), &s.target_history[..5], &s.other_history);
-        assert!(matches!(short, Err(InputError::TooShort { which: "target", got: 5, need: 21, .. })), "{short:?}");
+        assert!(
+            matches!(
+                short,
+                Err(InputError::TooShort {
+                    which: "target",
+                    got: 5,
+                    need: 21,
+                    ..
+                })
+            ),
+            "{short:?}"
+        );
         let mut nan = s.other_history.clone();
         nan[3].vx_mps = f64::NAN;
         let e = b.predict(Some(&site), &s.target_history, &nan).unwrap_err();
-        assert_eq!(e, InputError::NotFinite { which: "other", index: 3 });
+        assert_eq!(
+            e,
+            InputError::NotFinite {
+                which: "other",
+                index: 3
+            }
+        );
         let mut far = s.target_history.clone();
         far[0].x_m = 1e6;
-        assert!(matches!(b.predict(None, &far, &s.other_history), Err(InputError::FarOff { .. })));
+        assert!(matches!(
+            b.predict(None, &far, &s.other_history),
+            Err(InputError::FarOff { .. })
+        ));
     }
 }

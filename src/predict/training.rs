@@ -162,7 +162,10 @@ mod tests {
         assert_eq!(t.meta.test_recordings.len(), 1);
         assert!(t.meta.metrics["variants"].is_array());
         let (row, bytes) = store.newest_model().await.unwrap().unwrap();
-        assert_eq!((row.id, row.version.as_str()), (t.model_id, t.meta.version.as_str()));
+        assert_eq!(
+            (row.id, row.version.as_str()),
+            (t.model_id, t.meta.version.as_str())
+        );
         assert_eq!(bytes, std::fs::read(&t.path).unwrap());
         let loaded = bundle::read(&out).unwrap();
         assert_eq!(loaded.meta.version, t.meta.version);

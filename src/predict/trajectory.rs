@@ -14,7 +14,7 @@
 
 use super::baselines::TrajectoryPredictor;
 use super::features::{self, ApproachFrame, FEATURES, Normalisation};
-use super::intent::{IntentModel, Infer, Train, direction_class};
+use super::intent::{Infer, IntentModel, Train, direction_class};
 use super::samples::{DIRECTIONS, DT_S, REFERENCE_POINTS, Sample};
 use burn::module::{AutodiffModule, Module};
 use burn::nn::loss::{MseLoss, Reduction};
@@ -139,7 +139,11 @@ fn cv_local(s: &Sample, frame: &ApproachFrame, k: usize) -> [f64; 2] {
 
 /// The training targets [batch, 2 × horizon]: the future relative to `t0` in the
 /// approach frame, less the constant-velocity displacement, in output units.
-fn target_tensor<B: Backend>(samples: &[&Sample], horizon: usize, device: &B::Device) -> Tensor<B, 2> {
+fn target_tensor<B: Backend>(
+    samples: &[&Sample],
+    horizon: usize,
+    device: &B::Device,
+) -> Tensor<B, 2> {
     let mut data = Vec::with_capacity(samples.len() * 2 * horizon);
     for s in samples {
         let frame = ApproachFrame::of(&s.context);
@@ -206,7 +210,8 @@ pub fn train(
     let mut net = {
         let _guard = features::training_lock();
         <Train as Backend>::seed(&device, cfg.seed);
-        let net = TrajectoryNet::<Train>::new(cfg.hidden, variant.extra_len(), horizon_len, &device);
+        let net =
+            TrajectoryNet::<Train>::new(cfg.hidden, variant.extra_len(), horizon_len, &device);
         // One pass draws every weight while the lock is held.
         let extra = (variant.extra_len() > 0)
             .then(|| Tensor::<Train, 2>::zeros([1, variant.extra_len()], &device));
@@ -242,7 +247,12 @@ pub fn train(
             net = optim.step(lr, net, grads);
         }
         losses.push(total / batches.max(1) as f32);
-        tracing::debug!(network = variant.name(), epoch, loss = total / batches.max(1) as f32, "epoch");
+        tracing::debug!(
+            network = variant.name(),
+            epoch,
+            loss = total / batches.max(1) as f32,
+            "epoch"
+        );
     }
     TrajectoryModel {
         net: net.valid(),
@@ -257,14 +267,24 @@ pub fn train(
 impl TrajectoryModel {
     /// The target's predicted world positions for each sample, told its direction (an
     /// index of [`DIRECTIONS`]; the plain variant ignores it), `steps` ≤ the horizon.
-    pub fn predict(&self, samples: &[&Sample], directions: &[usize], steps: usize) -> Vec<Vec<[f64; 2]>> {
+    pub fn predict(
+        &self,
+        samples: &[&Sample],
+        directions: &[usize],
+        steps: usize,
+    ) -> Vec<Vec<[f64; 2]>> {
         let device = Default::default();
         let steps = steps.min(self.horizon_len);
         let mut out = Vec::with_capacity(samples.len());
         for (chunk, dirs) in samples.chunks(256).zip(directions.chunks(256)) {
             let x = self.norm.tensor::<Infer>(chunk, &device);
             let extra = extra_tensor::<Infer>(self.variant, chunk, dirs, &device);
-            let y: Vec<f32> = self.net.forward(x, extra).into_data().to_vec().unwrap_or_default();
+            let y: Vec<f32> = self
+                .net
+                .forward(x, extra)
+                .into_data()
+                .to_vec()
+                .unwrap_or_default();
             for (i, s) in chunk.iter().enumerate() {
                 let frame = ApproachFrame::of(&s.context);
                 let now = s.t0();
@@ -289,7 +309,8 @@ impl TrajectoryModel {
 
     /// The network's weights (burn's binary record at full precision).
     pub fn weights(&self) -> Result<Vec<u8>, burn::record::RecorderError> {
-        BinBytesRecorder::<FullPrecisionSettings>::default().record(self.net.clone().into_record(), ())
+        BinBytesRecorder::<FullPrecisionSettings>::default()
+            .record(self.net.clone().into_record(), ())
     }
 
     /// A network saved by [`TrajectoryModel::weights`].
@@ -302,8 +323,9 @@ impl TrajectoryModel {
     ) -> Result<TrajectoryModel, burn::record::RecorderError> {
         let device = Default::default();
         let record = BinBytesRecorder::<FullPrecisionSettings>::default().load(bytes, &device)?;
-        let net = TrajectoryNet::<Infer>::new(config.hidden, variant.extra_len(), horizon_len, &device)
-            .load_record(record);
+        let net =
+            TrajectoryNet::<Infer>::new(config.hidden, variant.extra_len(), horizon_len, &device)
+                .load_record(record);
         Ok(TrajectoryModel {
             net,
             variant,
@@ -354,7 +376,9 @@ impl TrajectoryPredictor for LstmPredictor<'_> {
     }
 
     fn predict(&self, sample: &Sample, steps: usize) -> Vec<[f64; 2]> {
-        self.predict_many(&[sample], steps).pop().unwrap_or_default()
+        self.predict_many(&[sample], steps)
+            .pop()
+            .unwrap_or_default()
     }
 
     fn predict_many(&self, samples: &[&Sample], steps: usize) -> Vec<Vec<[f64; 2]>> {
@@ -399,17 +423,27 @@ mod tests {
     fn every_variant_learns_and_beats_constant_velocity_on_braking() {
         let owned = braking();
         let s: Vec<&Sample> = owned.iter().collect();
-        let cv = trajectory_errors(&ConstantVelocity, &owned).at(3.0).unwrap().ade_m;
+        let cv = trajectory_errors(&ConstantVelocity, &owned)
+            .at(3.0)
+            .unwrap()
+            .ade_m;
         for variant in Variant::ALL {
             let model = train(&s, variant, 30, &quick());
-            assert!(model.losses.last() < model.losses.first(), "{variant:?}: {:?}", model.losses);
+            assert!(
+                model.losses.last() < model.losses.first(),
+                "{variant:?}: {:?}",
+                model.losses
+            );
             let p = LstmPredictor {
                 name: variant.name().into(),
                 model: &model,
                 intention: IntentionSource::Truth,
             };
             let e = trajectory_errors(&p, &owned).at(3.0).unwrap().ade_m;
-            assert!(e < 0.5 * cv, "{variant:?}: ADE {e} against constant velocity {cv}");
+            assert!(
+                e < 0.5 * cv,
+                "{variant:?}: ADE {e} against constant velocity {cv}"
+            );
         }
     }
 
@@ -417,21 +451,24 @@ mod tests {
     fn the_same_seed_gives_the_same_model_and_weights_round_trip() {
         let owned = braking();
         let s: Vec<&Sample> = owned.iter().collect();
-        let cfg = TrajectoryTrainConfig { epochs: 2, ..quick() };
+        let cfg = TrajectoryTrainConfig {
+            epochs: 2,
+            ..quick()
+        };
         let dirs = vec![1; s.len()];
         let a = train(&s, Variant::IntentionReference, 30, &cfg);
         let b = train(&s, Variant::IntentionReference, 30, &cfg);
         assert_eq!(a.predict(&s, &dirs, 30), b.predict(&s, &dirs, 30));
-        let back = TrajectoryModel::from_weights(
-            a.weights().unwrap(),
-            a.variant,
-            a.norm.clone(),
-            cfg,
-            30,
-        )
-        .unwrap();
+        let back =
+            TrajectoryModel::from_weights(a.weights().unwrap(), a.variant, a.norm.clone(), cfg, 30)
+                .unwrap();
         assert_eq!(a.predict(&s, &dirs, 30), back.predict(&s, &dirs, 30));
-        let c = train(&s, Variant::IntentionReference, 30, &TrajectoryTrainConfig { seed: 8, ..cfg });
+        let c = train(
+            &s,
+            Variant::IntentionReference,
+            30,
+            &TrajectoryTrainConfig { seed: 8, ..cfg },
+        );
         assert_ne!(a.predict(&s, &dirs, 30), c.predict(&s, &dirs, 30));
     }
 }

@@ -104,7 +104,10 @@ mod tests {
                 .unwrap();
         }
         let (row, bytes) = store.newest_model().await.unwrap().unwrap();
-        assert_eq!((row.version.as_str(), bytes.as_slice()), ("b", b"two".as_slice()));
+        assert_eq!(
+            (row.version.as_str(), bytes.as_slice()),
+            ("b", b"two".as_slice())
+        );
         assert_eq!(store.newest_model_id().await.unwrap(), Some(row.id));
         assert_eq!(store.list_models().await.unwrap().len(), 2);
         // A version is recorded once.

@@ -47,11 +47,17 @@ pub struct Loaded {
 
 impl Loaded {
     fn new(bytes: &[u8], what: &str) -> Result<Loaded, bundle::BundleError> {
-        let n = std::thread::available_parallelism().map_or(2, |n| n.get()).clamp(1, 8);
+        let n = std::thread::available_parallelism()
+            .map_or(2, |n| n.get())
+            .clamp(1, 8);
         let copies = (0..n)
             .map(|_| bundle::from_bytes(bytes, what).map(Mutex::new))
             .collect::<Result<Vec<_>, _>>()?;
-        let meta = copies[0].lock().unwrap_or_else(|e| e.into_inner()).meta.clone();
+        let meta = copies[0]
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .meta
+            .clone();
         Ok(Loaded {
             meta,
             copies,
@@ -170,7 +176,10 @@ async fn run(
         .map_err(|e| ApiError::Unprocessable(e.to_string()))
 }
 
-async fn predict(State(state): State<AppState>, body: Bytes) -> Result<Json<PredictAnswer>, ApiError> {
+async fn predict(
+    State(state): State<AppState>,
+    body: Bytes,
+) -> Result<Json<PredictAnswer>, ApiError> {
     let req: PredictRequest = serde_json::from_slice(&body)
         .map_err(|e| ApiError::BadRequest(format!("the body is not a prediction request: {e}")))?;
     let site = match req.recording_id {
@@ -232,9 +241,9 @@ async fn pair_prediction(
 ) -> Result<Json<PairPredictionAnswer>, ApiError> {
     let id = path_id("pair id", &id)?;
     let mut p = Params::parse(uri.query())?;
-    let frame = p
-        .count("frame")?
-        .ok_or_else(|| ApiError::BadRequest("frame is required: the moment to predict from".into()))?;
+    let frame = p.count("frame")?.ok_or_else(|| {
+        ApiError::BadRequest("frame is required: the moment to predict from".into())
+    })?;
     p.finish()?;
     let pair = state
         .store
@@ -255,7 +264,12 @@ async fn pair_prediction(
     for t in [pair.pair.track_a, pair.pair.track_b] {
         let points = state
             .store
-            .track_points(rec, t, Some(frame.saturating_sub(back)), Some(frame.saturating_add(ahead)))
+            .track_points(
+                rec,
+                t,
+                Some(frame.saturating_sub(back)),
+                Some(frame.saturating_add(ahead)),
+            )
             .await?;
         let h = history_at(&points, fps, frame, need).ok_or_else(|| {
             ApiError::Unprocessable(format!(
@@ -268,8 +282,16 @@ async fn pair_prediction(
         futures.push(future_at(&points, fps, frame, horizon));
     }
     let maneuvers = [
-        state.store.track(rec, pair.pair.track_a).await?.and_then(|t| t.maneuver),
-        state.store.track(rec, pair.pair.track_b).await?.and_then(|t| t.maneuver),
+        state
+            .store
+            .track(rec, pair.pair.track_a)
+            .await?
+            .and_then(|t| t.maneuver),
+        state
+            .store
+            .track(rec, pair.pair.track_b)
+            .await?
+            .and_then(|t| t.maneuver),
     ];
     let ids = [pair.pair.track_a, pair.pair.track_b];
     let mut predictions = Vec::new();
