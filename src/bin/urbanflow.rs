@@ -54,9 +54,12 @@ enum Command {
         /// Seed of every network's training (the same seed, the same model).
         #[arg(long, default_value_t = 7)]
         seed: u64,
-        /// Training epochs of each network.
+        /// Training epochs of the trajectory networks.
         #[arg(long, default_value_t = 12)]
         epochs: usize,
+        /// Training epochs of the intention network (it overfits sooner).
+        #[arg(long, default_value_t = 4)]
+        intention_epochs: usize,
         #[arg(long)]
         json: bool,
     },
@@ -80,6 +83,8 @@ enum Command {
         seed: u64,
         #[arg(long, default_value_t = 12)]
         epochs: usize,
+        #[arg(long, default_value_t = 4)]
+        intention_epochs: usize,
         #[arg(long)]
         json: bool,
     },
@@ -241,18 +246,22 @@ fn run(cli: Cli) -> Result<()> {
             samples,
             seed,
             epochs,
+            intention_epochs,
             json,
         } => async_io::block_on(async {
             use urbanflow::predict::{evaluate, training};
             let cfg = samples.config()?;
-            anyhow::ensure!(epochs >= 1, "--epochs must be at least 1");
+            anyhow::ensure!(
+                epochs >= 1 && intention_epochs >= 1,
+                "--epochs and --intention-epochs must be at least 1"
+            );
             let store = Store::open(&db).await?;
             let t = training::train_and_record(
                 &store,
                 &out,
                 &cfg,
                 samples.test_every as usize,
-                &evaluate::TrainConfig::with(seed, epochs),
+                &evaluate::TrainConfig::with(seed, intention_epochs, epochs),
             )
             .await?;
             store.close().await;
@@ -277,6 +286,7 @@ fn run(cli: Cli) -> Result<()> {
             samples,
             seed,
             epochs,
+            intention_epochs,
             json,
         } => async_io::block_on(async {
             use urbanflow::predict::{bundle, evaluate};
@@ -333,7 +343,7 @@ fn run(cli: Cli) -> Result<()> {
                     let train: Vec<&urbanflow::predict::Sample> = sets.train.iter().collect();
                     Some(evaluate::train_models(
                         &train,
-                        &evaluate::TrainConfig::with(seed, epochs),
+                        &evaluate::TrainConfig::with(seed, intention_epochs, epochs),
                         cfg.horizon_len(),
                     ))
                 }

@@ -155,17 +155,18 @@ pub struct TrainConfig {
 }
 
 impl TrainConfig {
-    /// Every network with `seed` and `epochs`.
-    pub fn with(seed: u64, epochs: usize) -> TrainConfig {
+    /// Every network with `seed`; the intention network for `intention_epochs`, the
+    /// trajectory networks for `trajectory_epochs`.
+    pub fn with(seed: u64, intention_epochs: usize, trajectory_epochs: usize) -> TrainConfig {
         TrainConfig {
             intent: IntentTrainConfig {
                 seed,
-                epochs,
+                epochs: intention_epochs,
                 ..IntentTrainConfig::default()
             },
             trajectory: TrajectoryTrainConfig {
                 seed,
-                epochs,
+                epochs: trajectory_epochs,
                 ..TrajectoryTrainConfig::default()
             },
         }

@@ -65,7 +65,9 @@ impl Default for IntentTrainConfig {
         IntentTrainConfig {
             seed: 7,
             hidden: 64,
-            epochs: 12,
+            // More epochs fit the training recordings better and the held-out ones worse
+            // (4 against 12 epochs: 0.69 against 0.64 at 30 m before the stop line).
+            epochs: 4,
             batch: 64,
             learning_rate: 2e-3,
         }
