@@ -239,6 +239,14 @@ fn evaluate_prediction_needs_pairs_and_says_so() {
         "0.1".as_ref(),
     ]));
     assert!(err.contains("--history-s"), "{err}");
+    // Only the intention network is a way to train, not to load a model.
+    let err = fails(urbanflow([
+        OsStr::new("evaluate-prediction"),
+        "--db".as_ref(),
+        db.as_os_str(),
+        "--intention-only".as_ref(),
+    ]));
+    assert!(err.contains("--train"), "{err}");
 }
 
 #[test]

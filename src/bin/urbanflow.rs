@@ -76,6 +76,9 @@ enum Command {
         /// Train the networks here instead of loading them (nothing is saved).
         #[arg(long, conflicts_with = "models")]
         train: bool,
+        /// With --train: only the intention network (quicker; no trajectory networks).
+        #[arg(long, requires = "train")]
+        intention_only: bool,
         #[command(flatten)]
         samples: SampleArgs,
         /// With --train: the seed and epochs.
@@ -283,6 +286,7 @@ fn run(cli: Cli) -> Result<()> {
             db,
             models,
             train,
+            intention_only,
             samples,
             seed,
             epochs,
@@ -341,11 +345,12 @@ fn run(cli: Cli) -> Result<()> {
                 Some(b) => Some(b.as_models()),
                 None if train => {
                     let train: Vec<&urbanflow::predict::Sample> = sets.train.iter().collect();
-                    Some(evaluate::train_models(
-                        &train,
-                        &evaluate::TrainConfig::with(seed, intention_epochs, epochs),
-                        cfg.horizon_len(),
-                    ))
+                    let how = evaluate::TrainConfig::with(seed, intention_epochs, epochs);
+                    Some(if intention_only {
+                        evaluate::train_intention(&train, &how)
+                    } else {
+                        evaluate::train_models(&train, &how, cfg.horizon_len())
+                    })
                 }
                 None => {
                     eprintln!("no model (train one with `urbanflow train`): the baselines only");

@@ -124,7 +124,7 @@ mod tests {
             target_first: true,
             to_stop_line_m: None,
             conflict_m: [0.0, 0.0],
-            context: crate::predict::samples::context_of(None, &history),
+            context: crate::predict::samples::context_of(None, &history, &history),
         };
         (sample, future)
     }

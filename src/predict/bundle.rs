@@ -115,6 +115,17 @@ impl Bundle {
 /// The bytes of a model file for `models` described by `meta` (whose `networks`,
 /// `losses`, `features` and `normalisation` are filled in here).
 pub fn to_bytes(models: &Models, meta: &mut ModelMetadata) -> Result<Vec<u8>, BundleError> {
+    if models
+        .trajectory
+        .iter()
+        .any(|t| t.norm != models.intent.norm)
+    {
+        // One normalisation is saved for every network.
+        return Err(BundleError::Format {
+            what: "this model set".into(),
+            why: "its networks were trained with different normalisations".into(),
+        });
+    }
     meta.features = feature_names();
     meta.normalisation = models.intent.norm.clone();
     meta.networks = std::iter::once("intention".to_string())

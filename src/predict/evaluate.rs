@@ -3,6 +3,7 @@
 //! the paper's Table III.
 
 use super::baselines::{ConstantTurnRate, ConstantVelocity, TrajectoryPredictor};
+use super::features::LaneUse;
 use super::intent::{self, IntentModel, IntentTrainConfig, Intention};
 use super::metrics::{HORIZONS_S, TrajectoryErrors, trajectory_errors};
 use super::samples::{Sample, SampleConfig, Split, samples_of, split_of};
@@ -73,20 +74,31 @@ pub struct PredictionReport {
 }
 
 /// The intention network's figures on the held-out samples.
+///
+/// Accuracies "at" a distance are per vehicle, as Phillips et al. plot them: each held-out
+/// target once, at the first moment it is that far before its stop line (its first
+/// sample in the window) — a driver waiting 30 s at a red light gives 60 samples there,
+/// and counting them all would weigh the scene by how long the light was red. The same
+/// figures over every sample in the window are given beside them (`_per_sample`).
 #[derive(Debug, Clone, Serialize)]
 pub struct IntentionReport {
     pub intention_epochs: usize,
     pub intention_final_loss: f32,
     /// Over every held-out sample with a GS, TL or TR target.
     pub direction_accuracy: f64,
-    /// Samples whose target is within 5 m before its stop line.
+    /// Targets within 5 m before their stop line.
     pub direction_accuracy_at_entry: Option<f64>,
-    /// Samples whose target is 25 to 35 m before its stop line.
+    pub vehicles_at_entry: usize,
+    /// Targets 25 to 35 m before their stop line.
     pub direction_accuracy_at_30m: Option<f64>,
-    /// What the approach lane alone tells: the direction taken most often from the
-    /// target's arm and lane in the training samples, scored the same way.
+    pub vehicles_at_30m: usize,
+    pub direction_accuracy_at_entry_per_sample: Option<f64>,
+    pub direction_accuracy_at_30m_per_sample: Option<f64>,
+    /// What the approach lane alone tells: the direction taken most often by the
+    /// training tracks from the target's approach lane, scored the same way.
     pub lane_prior_direction_accuracy_at_entry: Option<f64>,
     pub lane_prior_direction_accuracy_at_30m: Option<f64>,
+    /// Over every held-out sample.
     pub yield_accuracy: f64,
     /// Direction and yield accuracy by distance before the stop line, 10 m bins.
     pub by_distance: Vec<DistanceBin>,
@@ -225,41 +237,51 @@ pub fn train_models(train: &[&Sample], cfg: &TrainConfig, horizon_len: usize) ->
     }
 }
 
+/// The intention network alone, for studying it (no trajectory networks).
+pub fn train_intention(train: &[&Sample], cfg: &TrainConfig) -> Models {
+    let t0 = std::time::Instant::now();
+    let intent = intent::train(train, &cfg.intent);
+    Models {
+        intent,
+        trajectory: Vec::new(),
+        train_seconds: t0.elapsed().as_secs_f64(),
+    }
+}
+
+/// The figures of one band of distances before the stop line.
 #[derive(Debug, Clone, Serialize)]
 pub struct DistanceBin {
     pub from_m: f64,
     pub to_m: f64,
-    pub n_samples: usize,
+    /// Held-out targets seen in the band, and their accuracy at their first sample there.
+    pub n_vehicles: usize,
     pub direction_accuracy: f64,
     pub lane_prior_direction_accuracy: f64,
-    pub yield_accuracy: f64,
+    /// Every sample in the band.
+    pub n_samples: usize,
+    pub direction_accuracy_per_sample: f64,
+    pub yield_accuracy_per_sample: f64,
 }
 
-/// The key of a target's approach lane: the arm's direction of travel (5° bins), its
-/// entry lanes, and the lane the target is in at `t0` (0 when not on an entry lane).
-fn lane_key(s: &Sample) -> (i64, u32, u32) {
-    let deg = (s.context.travel_rad.to_degrees().rem_euclid(360.0) / 5.0).round() as i64 % 72;
-    let lane = s
-        .t0()
-        .road
-        .filter(|r| r.section_id.0 != 0 && r.d_m > 0.0)
-        .map_or(0, |r| r.lane_id.0);
-    (deg, s.context.lanes_in, lane)
-}
-
-/// The direction taken most often from each approach lane in `train` (GS where a lane
-/// was never seen).
+/// The direction taken most often from the target's approach lane by the training
+/// tracks (their [`LaneUse`]; every lane's when it was never seen).
 fn lane_prior(train: &[Sample]) -> impl Fn(&Sample) -> crate::types::Maneuver {
-    let mut counts: std::collections::HashMap<(i64, u32, u32), [usize; 3]> = Default::default();
-    for s in train {
-        if let Some(k) = intent::direction_class(s.direction) {
-            counts.entry(lane_key(s)).or_default()[k] += 1;
-        }
-    }
+    let train: Vec<&Sample> = train.iter().collect();
+    let lane_use = LaneUse::of(&train);
     move |s: &Sample| {
-        let c = counts.get(&lane_key(s)).copied().unwrap_or([1, 0, 0]);
+        let c = lane_use.tracks(s.context.target_lane);
         let k = (0..3).max_by_key(|&k| (c[k], 3 - k)).unwrap_or(0);
         intent::DIRECTIONS[k]
+    }
+}
+
+/// The share of `hits` that are true (NaN when there are none).
+fn share(hits: impl Iterator<Item = bool>) -> f64 {
+    let (n, k) = hits.fold((0usize, 0usize), |(n, k), h| (n + 1, k + usize::from(h)));
+    if n == 0 {
+        f64::NAN
+    } else {
+        k as f64 / n as f64
     }
 }
 
@@ -271,52 +293,48 @@ pub fn intention_report(sets: &SampleSets, model: &IntentModel) -> IntentionRepo
         .filter(|s| intent::direction_class(s.direction).is_some())
         .collect();
     let got: Vec<Intention> = model.predict(&owned);
-    let score = |keep: &dyn Fn(&Sample) -> bool| -> (usize, f64, f64) {
-        let (mut n, mut dir, mut first) = (0, 0, 0);
-        for (p, s) in got.iter().zip(&owned) {
-            if keep(s) {
-                n += 1;
-                dir += usize::from(p.most_likely() == s.direction);
-                first += usize::from((p.first > 0.5) == s.target_first);
+    let prior = lane_prior(&sets.train);
+    let within = |s: &Sample, lo: f64, hi: f64| s.to_stop_line_m.is_some_and(|d| d >= lo && d < hi);
+    // Samples in a band, and each target's first one there.
+    let in_band = |lo: f64, hi: f64| -> Vec<usize> {
+        (0..owned.len())
+            .filter(|&i| within(owned[i], lo, hi))
+            .collect()
+    };
+    let first_per_vehicle = |band: &[usize]| -> Vec<usize> {
+        let mut first = std::collections::BTreeMap::<(RecordingId, i64), usize>::new();
+        for &i in band {
+            let s = owned[i];
+            let e = first.entry((s.recording, s.target.0)).or_insert(i);
+            if s.t0_frame < owned[*e].t0_frame {
+                *e = i;
             }
         }
-        let frac = |k: usize| {
-            if n == 0 {
-                f64::NAN
-            } else {
-                k as f64 / n as f64
-            }
-        };
-        (n, frac(dir), frac(first))
+        first.into_values().collect()
     };
-    let within =
-        |lo: f64, hi: f64| move |s: &Sample| s.to_stop_line_m.is_some_and(|d| d >= lo && d < hi);
-    let (_, direction_accuracy, yield_accuracy) = score(&|_| true);
-    let at = |lo, hi| {
-        let (n, d, _) = score(&within(lo, hi));
-        (n > 0).then_some(d)
-    };
-    let prior = lane_prior(&sets.train);
-    let prior_at = |lo: f64, hi: f64| {
-        let keep = within(lo, hi);
-        let hits: Vec<bool> = owned
-            .iter()
-            .filter(|s| keep(s))
-            .map(|s| prior(s) == s.direction)
-            .collect();
-        (!hits.is_empty()).then(|| hits.iter().filter(|&&h| h).count() as f64 / hits.len() as f64)
-    };
+    let direction_hit = |i: &usize| got[*i].most_likely() == owned[*i].direction;
+    let prior_hit = |i: &usize| prior(owned[*i]) == owned[*i].direction;
+    let yield_hit = |i: &usize| (got[*i].first > 0.5) == owned[*i].target_first;
+    let opt = |x: f64| (!x.is_nan()).then_some(x);
+    let all: Vec<usize> = (0..owned.len()).collect();
+    let entry = in_band(0.0, 5.0);
+    let entry_vehicles = first_per_vehicle(&entry);
+    let thirty = in_band(25.0, 35.0);
+    let thirty_vehicles = first_per_vehicle(&thirty);
     let by_distance = (0..6)
         .map(|k| {
             let (lo, hi) = (10.0 * k as f64, 10.0 * (k + 1) as f64);
-            let (n, d, y) = score(&within(lo, hi));
+            let band = in_band(lo, hi);
+            let vehicles = first_per_vehicle(&band);
             DistanceBin {
                 from_m: lo,
                 to_m: hi,
-                n_samples: n,
-                lane_prior_direction_accuracy: prior_at(lo, hi).unwrap_or(f64::NAN),
-                direction_accuracy: d,
-                yield_accuracy: y,
+                n_vehicles: vehicles.len(),
+                direction_accuracy: share(vehicles.iter().map(direction_hit)),
+                lane_prior_direction_accuracy: share(vehicles.iter().map(prior_hit)),
+                n_samples: band.len(),
+                direction_accuracy_per_sample: share(band.iter().map(direction_hit)),
+                yield_accuracy_per_sample: share(band.iter().map(yield_hit)),
             }
         })
         .collect();
@@ -336,12 +354,16 @@ pub fn intention_report(sets: &SampleSets, model: &IntentModel) -> IntentionRepo
     IntentionReport {
         intention_epochs: model.config.epochs,
         intention_final_loss: model.losses.last().copied().unwrap_or(f32::NAN),
-        direction_accuracy,
-        direction_accuracy_at_entry: at(0.0, 5.0),
-        direction_accuracy_at_30m: at(25.0, 35.0),
-        lane_prior_direction_accuracy_at_entry: prior_at(0.0, 5.0),
-        lane_prior_direction_accuracy_at_30m: prior_at(25.0, 35.0),
-        yield_accuracy,
+        direction_accuracy: share(all.iter().map(direction_hit)),
+        direction_accuracy_at_entry: opt(share(entry_vehicles.iter().map(direction_hit))),
+        vehicles_at_entry: entry_vehicles.len(),
+        direction_accuracy_at_30m: opt(share(thirty_vehicles.iter().map(direction_hit))),
+        vehicles_at_30m: thirty_vehicles.len(),
+        direction_accuracy_at_entry_per_sample: opt(share(entry.iter().map(direction_hit))),
+        direction_accuracy_at_30m_per_sample: opt(share(thirty.iter().map(direction_hit))),
+        lane_prior_direction_accuracy_at_entry: opt(share(entry_vehicles.iter().map(prior_hit))),
+        lane_prior_direction_accuracy_at_30m: opt(share(thirty_vehicles.iter().map(prior_hit))),
+        yield_accuracy: share(all.iter().map(yield_hit)),
         by_distance,
         direction_calibration: calibration(&direction_cases),
         yield_calibration: calibration(&yield_cases),
@@ -441,29 +463,42 @@ pub fn format_table(r: &PredictionReport) -> String {
         let pct = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{:.3}", v));
         let _ = writeln!(
             out,
-            "\nintention LSTM ({} epochs, final loss {:.3}): direction accuracy {:.3} \
-             (at the entry {}, 30 m before it {}), yield accuracy {:.3}",
+            "\nintention LSTM ({} epochs, final loss {:.3}): direction accuracy {:.3} over every \
+             sample; per vehicle at the entry {} ({} vehicles; {} per sample), 30 m before it {} \
+             ({} vehicles; {} per sample); yield accuracy {:.3}",
             i.intention_epochs,
             i.intention_final_loss,
             i.direction_accuracy,
             pct(i.direction_accuracy_at_entry),
+            i.vehicles_at_entry,
+            pct(i.direction_accuracy_at_entry_per_sample),
             pct(i.direction_accuracy_at_30m),
+            i.vehicles_at_30m,
+            pct(i.direction_accuracy_at_30m_per_sample),
             i.yield_accuracy
         );
         let _ = writeln!(
             out,
-            "{:<22} {:>9} {:>10} {:>11} {:>10}",
-            "before the stop line", "samples", "direction", "lane prior", "yield"
+            "{:<22} {:>9} {:>10} {:>11} {:>9} {:>11} {:>10}",
+            "before the stop line",
+            "vehicles",
+            "direction",
+            "lane prior",
+            "samples",
+            "(direction",
+            "yield)"
         );
         for b in &i.by_distance {
             let _ = writeln!(
                 out,
-                "{:<22} {:>9} {:>10.3} {:>11.3} {:>10.3}",
+                "{:<22} {:>9} {:>10.3} {:>11.3} {:>9} {:>11.3} {:>10.3}",
                 format!("{}–{} m", b.from_m, b.to_m),
-                b.n_samples,
+                b.n_vehicles,
                 b.direction_accuracy,
                 b.lane_prior_direction_accuracy,
-                b.yield_accuracy
+                b.n_samples,
+                b.direction_accuracy_per_sample,
+                b.yield_accuracy_per_sample
             );
         }
         let _ = writeln!(

@@ -8,19 +8,26 @@
 //! sin of the heading, distance to the centre, speed, whether inside the intersection
 //! box, whether on an arm's entry side, the road coordinates s and d (m), the lane as
 //! one-hot flags (lane 1, 2, 3 or more; entry lanes count from the centre line), and the
-//! time to reach the centre at the current speed (s, at most 30); then the number of
+//! time to reach the centre at the current speed (s, at most 30), and the change of speed
+//! over the last 0.5 s (m/s²; drivers brake for a turn long before it); then the number of
 //! entry lanes of the target's approach, whether it has more entry than exit lanes (a
-//! turn bay), and which directions it offers (the site has an exit arm that way).
+//! turn bay), which directions it offers (the site has an exit arm that way), and the
+//! lane use of the target's and the counterpart's approach lanes: the shares of GS, TL and
+//! TR among the training tracks that came from that lane ([`LaneUse`], learnt with the
+//! normalisation — what a map's lane arrows would say, and how drivers use them).
 
-use super::samples::{Context, Sample, State};
+use super::samples::{Context, DT_S, LaneKey, Sample, State};
+use crate::types::RecordingId;
 use burn::tensor::backend::Backend;
 use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 /// Features per vehicle and step.
-pub const PER_VEHICLE: usize = 16;
+pub const PER_VEHICLE: usize = 17;
+/// Features of the scene per step: lanes, bay, offered directions, both lane uses.
+const SCENE: usize = 5 + 6;
 /// Features per step.
-pub const FEATURES: usize = 2 * PER_VEHICLE + 5;
+pub const FEATURES: usize = 2 * PER_VEHICLE + SCENE;
 
 /// The features' names, in order (recorded with every model).
 pub fn feature_names() -> Vec<String> {
@@ -41,6 +48,7 @@ pub fn feature_names() -> Vec<String> {
         "lane_2",
         "lane_3_or_more",
         "time_to_center_s",
+        "accel_mps2",
     ];
     let mut out = Vec::with_capacity(FEATURES);
     for who in ["target", "other"] {
@@ -51,7 +59,79 @@ pub fn feature_names() -> Vec<String> {
     for d in ["gs", "tl", "tr"] {
         out.push(format!("target.offers_{d}"));
     }
+    for who in ["target", "other"] {
+        for d in ["gs", "tl", "tr"] {
+            out.push(format!("{who}.lane_use_{d}"));
+        }
+    }
     out
+}
+
+/// How drivers used each approach lane in the training set: per lane, how many tracks
+/// coming from it went straight, turned left and turned right.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LaneUse {
+    /// Sorted by key.
+    pub lanes: Vec<LaneCount>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LaneCount {
+    pub lane: LaneKey,
+    /// Tracks that went GS, TL, TR.
+    pub tracks: [u32; 3],
+}
+
+impl LaneUse {
+    /// Counts every target of `samples` once per approach lane it was seen in (a
+    /// vehicle waiting at a red light gives many samples, but it is one driver).
+    pub fn of(samples: &[&Sample]) -> LaneUse {
+        let mut seen = std::collections::BTreeSet::<(RecordingId, i64, LaneKey)>::new();
+        let mut counts = std::collections::BTreeMap::<LaneKey, [u32; 3]>::new();
+        for s in samples {
+            let (Some(lane), Some(k)) = (
+                s.context.target_lane,
+                super::intent::direction_class(s.direction),
+            ) else {
+                continue;
+            };
+            if seen.insert((s.recording, s.target.0, lane)) {
+                counts.entry(lane).or_default()[k] += 1;
+            }
+        }
+        LaneUse {
+            lanes: counts
+                .into_iter()
+                .map(|(lane, tracks)| LaneCount { lane, tracks })
+                .collect(),
+        }
+    }
+
+    /// The tracks counted from `lane`; those of every lane when it was never seen.
+    pub fn tracks(&self, lane: Option<LaneKey>) -> [u32; 3] {
+        let found = lane.and_then(|k| {
+            self.lanes
+                .binary_search_by_key(&k, |c| c.lane)
+                .ok()
+                .map(|i| self.lanes[i].tracks)
+        });
+        found.unwrap_or_else(|| {
+            self.lanes.iter().fold([0; 3], |mut t, c| {
+                for (sum, n) in t.iter_mut().zip(c.tracks) {
+                    *sum += n;
+                }
+                t
+            })
+        })
+    }
+
+    /// The shares of GS, TL and TR from `lane` (with half a track of each added, so
+    /// that a lane seen a few times is not certain).
+    pub fn shares(&self, lane: Option<LaneKey>) -> [f32; 3] {
+        let t = self.tracks(lane);
+        let n: u32 = t.iter().sum();
+        t.map(|c| ((f64::from(c) + 0.5) / (f64::from(n) + 1.5)) as f32)
+    }
 }
 
 /// Rotates world vectors into the approach frame of `travel_rad`.
@@ -83,7 +163,15 @@ impl ApproachFrame {
     }
 }
 
-fn vehicle_features(s: &State, frame: &ApproachFrame) -> [f32; PER_VEHICLE] {
+/// A vehicle's features at step `i` of its `history`.
+fn vehicle_features(history: &[State], i: usize, frame: &ApproachFrame) -> [f32; PER_VEHICLE] {
+    let s = &history[i];
+    let back = i.saturating_sub(5);
+    let accel = if back < i {
+        (s.speed_mps() - history[back].speed_mps()) / ((i - back) as f64 * DT_S)
+    } else {
+        0.0
+    };
     let [x, y] = frame.to_local([s.x_m, s.y_m]);
     let [vx, vy] = frame.to_local([s.vx_mps, s.vy_mps]);
     let h = s.heading_rad - frame.travel_rad;
@@ -122,43 +210,55 @@ fn vehicle_features(s: &State, frame: &ApproachFrame) -> [f32; PER_VEHICLE] {
         f32::from(lane == 2.0),
         f32::from(lane >= 3.0),
         (dist / speed.max(0.5)).min(30.0) as f32,
+        accel as f32,
     ]
 }
 
-/// A sample's features, step by step, not yet standardised.
-pub fn raw_features(s: &Sample) -> Vec<[f32; FEATURES]> {
+/// A sample's features, step by step, not yet standardised, with the lane use of
+/// `lane_use`.
+pub fn raw_features(s: &Sample, lane_use: &LaneUse) -> Vec<[f32; FEATURES]> {
     let frame = ApproachFrame::of(&s.context);
-    s.target_history
-        .iter()
-        .zip(&s.other_history)
-        .map(|(a, b)| {
+    let mut scene = [0.0f32; SCENE];
+    scene[0] = s.context.lanes_in as f32;
+    scene[1] = f32::from(s.context.lanes_in > s.context.lanes_out);
+    for (k, r) in s.context.references.iter().enumerate() {
+        scene[2 + k] = f32::from(r.is_some());
+    }
+    scene[5..8].copy_from_slice(&lane_use.shares(s.context.target_lane));
+    scene[8..11].copy_from_slice(&lane_use.shares(s.context.other_lane));
+    (0..s.target_history.len().min(s.other_history.len()))
+        .map(|i| {
             let mut f = [0.0; FEATURES];
-            f[..PER_VEHICLE].copy_from_slice(&vehicle_features(a, &frame));
-            f[PER_VEHICLE..2 * PER_VEHICLE].copy_from_slice(&vehicle_features(b, &frame));
-            f[2 * PER_VEHICLE] = s.context.lanes_in as f32;
-            f[2 * PER_VEHICLE + 1] = f32::from(s.context.lanes_in > s.context.lanes_out);
-            for (k, r) in s.context.references.iter().enumerate() {
-                f[2 * PER_VEHICLE + 2 + k] = f32::from(r.is_some());
-            }
+            f[..PER_VEHICLE].copy_from_slice(&vehicle_features(&s.target_history, i, &frame));
+            f[PER_VEHICLE..2 * PER_VEHICLE].copy_from_slice(&vehicle_features(
+                &s.other_history,
+                i,
+                &frame,
+            ));
+            f[2 * PER_VEHICLE..].copy_from_slice(&scene);
             f
         })
         .collect()
 }
 
-/// Means and deviations of the features over the training set.
+/// What the networks learn of the training set besides their weights: the lane use,
+/// and the means and deviations of the features.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Normalisation {
     pub mean: Vec<f32>,
     pub std: Vec<f32>,
+    #[serde(default)]
+    pub lane_use: LaneUse,
 }
 
 impl Normalisation {
     pub fn of(samples: &[&Sample]) -> Normalisation {
+        let lane_use = LaneUse::of(samples);
         let mut sum = [0.0f64; FEATURES];
         let mut sq = [0.0f64; FEATURES];
         let mut n = 0.0;
         for s in samples {
-            for f in raw_features(s) {
+            for f in raw_features(s, &lane_use) {
                 for i in 0..FEATURES {
                     sum[i] += f64::from(f[i]);
                     sq[i] += f64::from(f[i]).powi(2);
@@ -175,7 +275,21 @@ impl Normalisation {
                 std[i] = ((sq[i] / n - m * m).max(0.0).sqrt().max(1e-3)) as f32;
             }
         }
-        Normalisation { mean, std }
+        Normalisation {
+            mean,
+            std,
+            lane_use,
+        }
+    }
+
+    /// The log-shares of GS, TL and TR of each sample's approach lane ([`LaneUse`]) as
+    /// one tensor [batch, 3]: the prior the intention network corrects.
+    pub fn lane_prior<B: Backend>(&self, samples: &[&Sample], device: &B::Device) -> Tensor<B, 2> {
+        let data: Vec<f32> = samples
+            .iter()
+            .flat_map(|s| self.lane_use.shares(s.context.target_lane).map(f32::ln))
+            .collect();
+        Tensor::from_data(TensorData::new(data, [samples.len(), 3]), device)
     }
 
     /// Whether it standardises this build's features.
@@ -189,7 +303,7 @@ impl Normalisation {
         let steps = samples.first().map_or(0, |s| s.target_history.len());
         let mut data = Vec::with_capacity(samples.len() * steps * FEATURES);
         for s in samples {
-            for f in raw_features(s) {
+            for f in raw_features(s, &self.lane_use) {
                 for ((x, m), sd) in f.iter().zip(&self.mean).zip(&self.std) {
                     data.push((x - m) / sd);
                 }
@@ -259,7 +373,7 @@ mod tests {
         assert_eq!(feature_names().len(), FEATURES);
         // Car 1 drives east on the west arm: in its approach frame it drives along +x
         // from x < 0, at y = -2 (right of the centre line, entry lane 1).
-        let f = raw_features(&s[0]);
+        let f = raw_features(&s[0], &LaneUse::default());
         let now = f[f.len() - 1];
         assert!(
             (now[0] + 40.0).abs() < 1e-4 && (now[1] + 2.0).abs() < 1e-4,
@@ -270,6 +384,7 @@ mod tests {
         assert_eq!((now[12], now[13], now[14]), (1.0, 0.0, 0.0), "lane 1");
         assert!((now[10] - 28.0).abs() < 1e-4 && (now[11] - 2.0).abs() < 1e-4);
         assert!((now[15] - 4.005).abs() < 1e-2);
+        assert_eq!(now[16], 0.0, "constant speed");
         // Car 2 comes from the south: in car 1's frame it is to the right (y < 0) and
         // drives towards +y.
         let other = &now[PER_VEHICLE..];
@@ -284,13 +399,48 @@ mod tests {
             "two lanes in, one out: a bay"
         );
         assert_eq!(
-            &now[2 * PER_VEHICLE + 2..],
+            &now[2 * PER_VEHICLE + 2..2 * PER_VEHICLE + 5],
             &[1.0, 1.0, 1.0],
             "four arms: every direction"
         );
+        // No lane use learnt: a third each.
+        assert!(
+            now[2 * PER_VEHICLE + 5..2 * PER_VEHICLE + 11]
+                .iter()
+                .all(|&x| (x - 1.0 / 3.0).abs() < 1e-6)
+        );
+
         let frame = ApproachFrame::of(&s[0].context);
         let back = frame.to_world(frame.to_local([3.0, 4.0]));
         assert!((back[0] - 3.0).abs() < 1e-12 && (back[1] - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn lane_use_counts_each_driver_once_per_lane() {
+        let owned = samples_of(RecordingId(1), &crossing(), &SampleConfig::default());
+        let s: Vec<&Sample> = owned.iter().collect();
+        let lu = LaneUse::of(&s);
+        // Two drivers, each seen in one lane (many samples each): two lanes, one track each.
+        assert_eq!(lu.lanes.len(), 2, "{lu:?}");
+        let mine = s[0].context.target_lane;
+        let k = crate::predict::intent::direction_class(s[0].direction).unwrap();
+        let t = lu.tracks(mine);
+        assert_eq!(t.iter().sum::<u32>(), 1);
+        assert_eq!(t[k], 1);
+        let shares = lu.shares(mine);
+        assert!((shares[k] - 1.5 / 2.5).abs() < 1e-6, "{shares:?}");
+        // A lane never seen: the counts of every lane.
+        let unseen = LaneKey {
+            travel_deg5: 71,
+            ..mine.unwrap()
+        };
+        assert_eq!(lu.tracks(Some(unseen)).iter().sum::<u32>(), 2);
+        assert_eq!(lu.tracks(None), lu.tracks(Some(unseen)));
+        // The features carry both vehicles' lane use.
+        let f = raw_features(s[0], &lu);
+        let scene = &f[0][2 * PER_VEHICLE..];
+        assert_eq!(&scene[5..8], &shares);
+        assert_eq!(&scene[8..11], &lu.shares(s[0].context.other_lane));
     }
 
     #[test]

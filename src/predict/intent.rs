@@ -6,7 +6,7 @@
 
 use super::features::{self, FEATURES, Normalisation};
 pub use super::samples::DIRECTIONS;
-use super::samples::Sample;
+use super::samples::{Sample, thinned};
 use crate::types::Maneuver;
 use burn::backend::{Autodiff, NdArray};
 use burn::module::{AutodiffModule, Module};
@@ -38,13 +38,14 @@ impl<B: Backend> IntentNet<B> {
         }
     }
 
-    /// `x`: [batch, steps, FEATURES] → direction logits [batch, 3], yield logits [batch].
-    fn forward(&self, x: Tensor<B, 3>) -> (Tensor<B, 2>, Tensor<B, 1>) {
+    /// `x`: [batch, steps, FEATURES] and the lane prior's log-probabilities [batch, 3] →
+    /// direction logits [batch, 3] (corrections to the prior), yield logits [batch].
+    fn forward(&self, x: Tensor<B, 3>, prior: Tensor<B, 2>) -> (Tensor<B, 2>, Tensor<B, 1>) {
         let [b, t, _] = x.dims();
         let (out, _) = self.lstm.forward(x, None);
         let hidden = out.dims()[2];
         let last = out.slice([0..b, t - 1..t]).reshape([b, hidden]);
-        let direction = self.direction.forward(last.clone());
+        let direction = self.direction.forward(last.clone()) + prior;
         let first = self.first.forward(last).reshape([b]);
         (direction, first)
     }
@@ -58,18 +59,32 @@ pub struct IntentTrainConfig {
     pub epochs: usize,
     pub batch: usize,
     pub learning_rate: f64,
+    /// Training samples are thinned where the target stands ([`thinned`]): one kept per
+    /// `thin_m` metres moved (0: all kept), at least every `thin_max_skip`-th.
+    #[serde(default)]
+    pub thin_m: f64,
+    #[serde(default)]
+    pub thin_max_skip: usize,
+    /// L2 penalty on the weights (added to their gradients), against memorising the
+    /// few hundred drivers of a training set.
+    #[serde(default)]
+    pub weight_decay: f64,
 }
 
 impl Default for IntentTrainConfig {
     fn default() -> Self {
         IntentTrainConfig {
             seed: 7,
-            hidden: 64,
-            // More epochs fit the training recordings better and the held-out ones worse
-            // (4 against 12 epochs: 0.69 against 0.64 at 30 m before the stop line).
+            // A training set holds a few hundred drivers: a small network, few epochs,
+            // weight decay and thinned samples keep it from learning them one by one
+            // (README "Prediction" has the runs behind these).
+            hidden: 32,
             epochs: 4,
             batch: 64,
             learning_rate: 2e-3,
+            weight_decay: 0.01,
+            thin_m: 2.0,
+            thin_max_skip: 6,
         }
     }
 }
@@ -115,7 +130,10 @@ pub fn train(samples: &[&Sample], cfg: &IntentTrainConfig) -> IntentModel {
         <Train as Backend>::seed(&device, cfg.seed);
         let net = IntentNet::<Train>::new(cfg.hidden, &device);
         // One pass draws every weight while the lock is held.
-        let _ = net.forward(Tensor::zeros([1, 1, FEATURES], &device));
+        let _ = net.forward(
+            Tensor::zeros([1, 1, FEATURES], &device),
+            Tensor::zeros([1, 3], &device),
+        );
         net
     };
     let usable: Vec<&Sample> = samples
@@ -123,8 +141,20 @@ pub fn train(samples: &[&Sample], cfg: &IntentTrainConfig) -> IntentModel {
         .copied()
         .filter(|s| direction_class(s.direction).is_some())
         .collect();
-    let norm = Normalisation::of(samples);
-    let mut optim = AdamConfig::new().init();
+    // The statistics of every usable sample, as the trajectory networks have them: a
+    // model file holds one normalisation for all its networks.
+    let norm = Normalisation::of(&usable);
+    let usable = if cfg.thin_m > 0.0 {
+        thinned(&usable, cfg.thin_m, cfg.thin_max_skip)
+    } else {
+        usable
+    };
+    let mut optim = AdamConfig::new()
+        .with_weight_decay(
+            (cfg.weight_decay > 0.0)
+                .then(|| burn::optim::decay::WeightDecayConfig::new(cfg.weight_decay as f32)),
+        )
+        .init();
     let ce = CrossEntropyLossConfig::new().init(&device);
     let bce = BinaryCrossEntropyLossConfig::new()
         .with_logits(true)
@@ -145,7 +175,8 @@ pub fn train(samples: &[&Sample], cfg: &IntentTrainConfig) -> IntentModel {
             let n = batch.len();
             let dir = Tensor::<Train, 1, Int>::from_data(TensorData::new(dir, [n]), &device);
             let first = Tensor::<Train, 1, Int>::from_data(TensorData::new(first, [n]), &device);
-            let (dir_logits, first_logits) = net.forward(x);
+            let (dir_logits, first_logits) =
+                net.forward(x, norm.lane_prior::<Train>(&batch, &device));
             let loss = ce.forward(dir_logits, dir) + bce.forward(first_logits, first);
             total += loss.clone().into_scalar();
             batches += 1;
@@ -174,7 +205,10 @@ impl IntentModel {
         let device = Default::default();
         let mut out = Vec::with_capacity(samples.len());
         for chunk in samples.chunks(256) {
-            let (dir, first) = self.net.forward(self.norm.tensor::<Infer>(chunk, &device));
+            let (dir, first) = self.net.forward(
+                self.norm.tensor::<Infer>(chunk, &device),
+                self.norm.lane_prior::<Infer>(chunk, &device),
+            );
             let dir: Vec<f32> = softmax(dir, 1).into_data().to_vec().unwrap_or_default();
             let first: Vec<f32> = sigmoid(first).into_data().to_vec().unwrap_or_default();
             for (i, p) in first.iter().enumerate() {

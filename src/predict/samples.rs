@@ -10,7 +10,7 @@
 use super::reference;
 use crate::dataset::{InteractionPair, Recording, RoadPosition, TrackPoint};
 use crate::geometry::Vec2;
-use crate::site::SiteModel;
+use crate::site::{SiteArm, SiteModel};
 use crate::types::{Maneuver, RecordingId, TrackId};
 
 /// The rate of histories and futures, Hz.
@@ -159,34 +159,74 @@ pub struct Context {
     /// lane-centre path every [`REFERENCE_SPACING_M`] ahead of the target at `t0`, world
     /// metres; `None` without a site or where the site has no arm that way.
     pub references: [Option<Vec<[f64; 2]>>; 3],
+    /// The approach lanes of the target and of its counterpart (`None` without a site).
+    pub target_lane: Option<LaneKey>,
+    pub other_lane: Option<LaneKey>,
 }
 
-/// The context of a target with `history` (oldest first) on `site`: its approach arm is
-/// the arm its first state lies towards, its entry lane the last one it was seen in.
-pub fn context_of(site: Option<&SiteModel>, history: &[State]) -> Context {
-    let (Some(site), Some(first), Some(now)) = (site, history.first(), history.last()) else {
+/// An approach lane as the lane-use table ([`super::features::LaneUse`]) knows it: the
+/// direction of travel on the arm (5° bins of the world frame, so one arm of one site),
+/// the arm's entry and exit lanes, and the entry lane the vehicle was last seen in (0
+/// when it was not seen in one).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize,
+)]
+pub struct LaneKey {
+    pub travel_deg5: u32,
+    pub lanes_in: u32,
+    pub lanes_out: u32,
+    pub lane: u32,
+}
+
+/// A vehicle's approach arm on `site` (the arm its first state lies towards) and the
+/// entry lane it was last seen in.
+fn approach<'s>(site: &'s SiteModel, history: &[State]) -> Option<(&'s SiteArm, Option<u32>)> {
+    let first = history.first()?;
+    let arm = site.nearest_arm(Vec2::new(first.x_m, first.y_m))?;
+    let lane = history.iter().rev().find_map(|s| {
+        let (r, d) = arm.local(Vec2::new(s.x_m, s.y_m));
+        (r >= arm.stop_line_m - 1.0 && d > 0.0)
+            .then(|| ((d / arm.lane_width_m).ceil() as u32).clamp(1, arm.lanes_in.max(1)))
+    });
+    Some((arm, lane))
+}
+
+fn travel_rad(arm: &SiteArm) -> f64 {
+    arm.heading_rad() + std::f64::consts::PI
+}
+
+/// The approach lane of a vehicle with `history` (oldest first) on `site`.
+pub fn lane_key(site: Option<&SiteModel>, history: &[State]) -> Option<LaneKey> {
+    let (arm, lane) = approach(site?, history)?;
+    let deg = travel_rad(arm).to_degrees().rem_euclid(360.0);
+    Some(LaneKey {
+        travel_deg5: (deg / 5.0).round() as u32 % 72,
+        lanes_in: arm.lanes_in,
+        lanes_out: arm.lanes_out,
+        lane: lane.unwrap_or(0),
+    })
+}
+
+/// The context of a target with `history` (oldest first) and a counterpart with
+/// `other` on `site`: the target's approach arm is the arm its first state lies
+/// towards, its entry lane the last one it was seen in.
+pub fn context_of(site: Option<&SiteModel>, history: &[State], other: &[State]) -> Context {
+    let (Some(site), Some(now)) = (site, history.last()) else {
         return Context {
             travel_rad: history.first().map_or(0.0, |s| s.heading_rad),
             lanes_in: 0,
             lanes_out: 0,
             references: [None, None, None],
+            target_lane: None,
+            other_lane: None,
         };
     };
-    let Some(arm) = site.nearest_arm(Vec2::new(first.x_m, first.y_m)) else {
-        return context_of(None, history);
+    let Some((arm, lane)) = approach(site, history) else {
+        return context_of(None, history, other);
     };
-    let lane = history
-        .iter()
-        .rev()
-        .find_map(|s| {
-            let (r, d) = arm.local(Vec2::new(s.x_m, s.y_m));
-            (r >= arm.stop_line_m - 1.0 && d > 0.0)
-                .then(|| ((d / arm.lane_width_m).ceil() as u32).clamp(1, arm.lanes_in.max(1)))
-        })
-        .unwrap_or(1);
     let p = Vec2::new(now.x_m, now.y_m);
     let references = DIRECTIONS.map(|dir| {
-        reference::path(site, arm, lane, dir).map(|path| {
+        reference::path(site, arm, lane.unwrap_or(1), dir).map(|path| {
             reference::ahead(&path, p, REFERENCE_POINTS, REFERENCE_SPACING_M)
                 .iter()
                 .map(|q| [q.x, q.y])
@@ -194,11 +234,45 @@ pub fn context_of(site: Option<&SiteModel>, history: &[State]) -> Context {
         })
     });
     Context {
-        travel_rad: arm.heading_rad() + std::f64::consts::PI,
+        travel_rad: travel_rad(arm),
         lanes_in: arm.lanes_in,
         lanes_out: arm.lanes_out,
         references,
+        target_lane: lane_key(Some(site), history),
+        other_lane: lane_key(Some(site), other),
     }
+}
+
+/// `samples` thinned for training where their target stands or creeps: of each pair's
+/// samples of one target (in time order), one is kept when the target has moved at least
+/// `min_move_m` since the last one kept, or when `max_skip` in a row were left out. A
+/// driver waiting 30 s at a red light gives 60 samples at 0.5 s that all say the same;
+/// kept, they weigh the training set by how long lights were red and teach a network the
+/// waiting drivers of the training recordings one by one.
+pub fn thinned<'a>(samples: &[&'a Sample], min_move_m: f64, max_skip: usize) -> Vec<&'a Sample> {
+    let mut out = Vec::with_capacity(samples.len());
+    let mut last: Option<&Sample> = None;
+    let mut skipped = 0;
+    for &s in samples {
+        let keep = match last {
+            Some(l)
+                if (l.recording, l.pair_index, l.target)
+                    == (s.recording, s.pair_index, s.target) =>
+            {
+                let (a, b) = (l.t0(), s.t0());
+                (a.x_m - b.x_m).hypot(a.y_m - b.y_m) >= min_move_m || skipped >= max_skip
+            }
+            _ => true,
+        };
+        if keep {
+            out.push(s);
+            last = Some(s);
+            skipped = 0;
+        } else {
+            skipped += 1;
+        }
+    }
+    out
 }
 
 /// Which set a recording belongs to.
@@ -411,7 +485,7 @@ fn sample_at(
         target_first: pair.first_through == target,
         to_stop_line_m,
         conflict_m: [pair.conflict_x_m, pair.conflict_y_m],
-        context: context_of(site, &target_history),
+        context: context_of(site, &target_history, &other_history),
         target_history,
         other_history,
     })
@@ -552,6 +626,28 @@ pub(crate) mod tests {
         let t0s: Vec<u32> = s.iter().map(|x| x.t0_frame).collect();
         assert_eq!(t0s, [60, 75, 90]);
         assert!(s.iter().all(|x| x.target == TrackId(1)));
+    }
+
+    #[test]
+    fn thinning_keeps_moving_targets_and_one_in_a_while_of_standing_ones() {
+        let owned = samples_of(RecordingId(1), &crossing(), &SampleConfig::default());
+        let all: Vec<&Sample> = owned.iter().collect();
+        // Both cars drive 10 m/s: 5 m between samples, every one kept.
+        assert_eq!(thinned(&all, 2.0, 6).len(), all.len());
+        // Each target's first sample is always kept; standing (nobody moves 100 m in
+        // 0.5 s), one in seven after it.
+        let mut standing = thinned(&all, 100.0, 6);
+        let per_target = |v: &[&Sample], t: TrackId| v.iter().filter(|s| s.target == t).count();
+        for t in [TrackId(1), TrackId(2)] {
+            let n = per_target(&all, t);
+            assert_eq!(per_target(&standing, t), n.div_ceil(7), "{t:?} of {n}");
+        }
+        standing.retain(|s| s.target == TrackId(1));
+        let frames: Vec<u32> = standing.iter().map(|s| s.t0_frame).collect();
+        assert!(
+            frames.windows(2).all(|w| w[1] - w[0] == 7 * 15),
+            "{frames:?}"
+        );
     }
 
     #[test]

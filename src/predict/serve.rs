@@ -136,7 +136,7 @@ impl Bundle {
             target: TrackId(0),
             other: TrackId(0),
             t0_frame: 0,
-            context: context_of(site, &target_history),
+            context: context_of(site, &target_history, &other_history),
             target_history,
             other_history,
             target_future: Vec::new(),
