@@ -16,10 +16,11 @@ fi
 ./target/debug/urbanflow truth summary "$OUT"
 ./target/debug/urbanflow-ingest run "$OUT/video.mp4" --site "$OUT/site.json" --db "$DB" --data-dir data
 ./target/debug/urbanflow db info --db "$DB"
-# A prediction model from the sample's pairs (once), so that the prediction endpoints and
+# A prediction model from the sample's pairs (once, and again when this build cannot load
+# the one recorded: its features changed), so that the prediction endpoints and
 # the viewer's overlay answer: a demonstration only, trained on one short recording; a
 # real model needs many recordings (README, "Prediction").
-if ! ls data/models/*.ufpm >/dev/null 2>&1; then
+if ! ./target/debug/urbanflow models --db "$DB" --check >/dev/null 2>&1; then
   ./target/debug/urbanflow train --db "$DB" --out data/models \
     || echo "no prediction model (the sample has too few pairs); the prediction endpoints answer 503"
 fi

@@ -268,6 +268,21 @@ fn training_needs_pairs_and_bad_model_files_are_named() {
         out.as_os_str(),
     ]));
     assert!(err.contains("no training samples"), "{err}");
+    // No model yet: listed as none, and --check fails saying so.
+    let listed = String::from_utf8(succeeds(urbanflow([
+        OsStr::new("models"),
+        "--db".as_ref(),
+        db.as_os_str(),
+    ])))
+    .unwrap();
+    assert!(listed.contains("no prediction model"), "{listed}");
+    let err = fails(urbanflow([
+        OsStr::new("models"),
+        "--db".as_ref(),
+        db.as_os_str(),
+        "--check".as_ref(),
+    ]));
+    assert!(err.contains("no prediction model"), "{err}");
     // A model file that is not one, a folder without any.
     std::fs::create_dir_all(&out).unwrap();
     let err = fails(urbanflow([

@@ -91,6 +91,15 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The prediction models recorded in a database, newest first, and whether this
+    /// build can serve the newest (the one `urbanflow-api` answers with).
+    Models {
+        #[arg(long, default_value = "data/urbanflow.db")]
+        db: PathBuf,
+        /// Fail (exit status 1) unless there is a newest model and this build loads it.
+        #[arg(long)]
+        check: bool,
+    },
     /// Ground-truth folders of synthetic recordings.
     Truth {
         #[command(subcommand)]
@@ -362,6 +371,30 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
                 print!("{}", evaluate::format_table(&report));
+            }
+            anyhow::Ok(())
+        }),
+        Command::Models { db, check } => async_io::block_on(async {
+            use urbanflow::predict::bundle;
+            let store = Store::open_read_only(&db).await?;
+            let rows = store.list_models().await?;
+            let newest = store.newest_model().await?;
+            store.close().await;
+            for r in &rows {
+                println!(
+                    "{:>4}  {}  created {}  by {}  {}",
+                    r.id, r.version, r.created_at, r.tool_version, r.file_path
+                );
+            }
+            let Some((row, bytes)) = newest else {
+                println!("no prediction model in {}", db.display());
+                anyhow::ensure!(!check, "no prediction model in {}", db.display());
+                return anyhow::Ok(());
+            };
+            match bundle::from_bytes(&bytes, &format!("model {}", row.version)) {
+                Ok(_) => println!("the newest, {}, is the one served", row.version),
+                Err(e) if check => return Err(e.into()),
+                Err(e) => println!("the newest cannot be served: {e}"),
             }
             anyhow::Ok(())
         }),
