@@ -51,15 +51,8 @@ enum Command {
         out: PathBuf,
         #[command(flatten)]
         samples: SampleArgs,
-        /// Seed of every network's training (the same seed, the same model).
-        #[arg(long, default_value_t = 7)]
-        seed: u64,
-        /// Training epochs of the trajectory networks.
-        #[arg(long, default_value_t = 12)]
-        epochs: usize,
-        /// Training epochs of the intention network (it overfits sooner).
-        #[arg(long, default_value_t = 4)]
-        intention_epochs: usize,
+        #[command(flatten)]
+        training: TrainArgs,
         #[arg(long)]
         json: bool,
     },
@@ -81,13 +74,9 @@ enum Command {
         intention_only: bool,
         #[command(flatten)]
         samples: SampleArgs,
-        /// With --train: the seed and epochs.
-        #[arg(long, default_value_t = 7)]
-        seed: u64,
-        #[arg(long, default_value_t = 12)]
-        epochs: usize,
-        #[arg(long, default_value_t = 4)]
-        intention_epochs: usize,
+        /// With --train: how.
+        #[command(flatten)]
+        training: TrainArgs,
         #[arg(long)]
         json: bool,
     },
@@ -105,6 +94,34 @@ enum Command {
         #[command(subcommand)]
         command: TruthCommand,
     },
+}
+
+/// How the networks are trained.
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// Seed of every network's training (the same seed, the same model).
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Training epochs of the trajectory networks.
+    #[arg(long, default_value_t = 12)]
+    epochs: usize,
+    /// Training epochs of the intention network (it overfits sooner).
+    #[arg(long, default_value_t = 4)]
+    intention_epochs: usize,
+}
+
+impl TrainArgs {
+    fn config(&self) -> Result<urbanflow::predict::evaluate::TrainConfig> {
+        anyhow::ensure!(
+            self.epochs >= 1 && self.intention_epochs >= 1,
+            "--epochs and --intention-epochs must be at least 1"
+        );
+        Ok(urbanflow::predict::evaluate::TrainConfig::with(
+            self.seed,
+            self.intention_epochs,
+            self.epochs,
+        ))
+    }
 }
 
 /// How samples are cut and split.
@@ -256,26 +273,15 @@ fn run(cli: Cli) -> Result<()> {
             db,
             out,
             samples,
-            seed,
-            epochs,
-            intention_epochs,
+            training,
             json,
         } => async_io::block_on(async {
-            use urbanflow::predict::{evaluate, training};
+            use urbanflow::predict::{evaluate, training as train};
             let cfg = samples.config()?;
-            anyhow::ensure!(
-                epochs >= 1 && intention_epochs >= 1,
-                "--epochs and --intention-epochs must be at least 1"
-            );
+            let how = training.config()?;
             let store = Store::open(&db).await?;
-            let t = training::train_and_record(
-                &store,
-                &out,
-                &cfg,
-                samples.test_every as usize,
-                &evaluate::TrainConfig::with(seed, intention_epochs, epochs),
-            )
-            .await?;
+            let t = train::train_and_record(&store, &out, &cfg, samples.test_every as usize, &how)
+                .await?;
             store.close().await;
             if json {
                 println!("{}", serde_json::to_string_pretty(&t.meta)?);
@@ -297,9 +303,7 @@ fn run(cli: Cli) -> Result<()> {
             train,
             intention_only,
             samples,
-            seed,
-            epochs,
-            intention_epochs,
+            training,
             json,
         } => async_io::block_on(async {
             use urbanflow::predict::{bundle, evaluate};
@@ -354,7 +358,7 @@ fn run(cli: Cli) -> Result<()> {
                 Some(b) => Some(b.as_models()),
                 None if train => {
                     let train: Vec<&urbanflow::predict::Sample> = sets.train.iter().collect();
-                    let how = evaluate::TrainConfig::with(seed, intention_epochs, epochs);
+                    let how = training.config()?;
                     Some(if intention_only {
                         evaluate::train_intention(&train, &how)
                     } else {

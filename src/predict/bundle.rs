@@ -283,10 +283,10 @@ pub(crate) mod tests {
     use crate::predict::samples::{Sample, samples_of, tests::crossing};
     use crate::predict::trajectory::TrajectoryTrainConfig;
 
-    pub(crate) fn tiny_models() -> (Vec<Sample>, Models) {
-        let owned = samples_of(RecordingId(1), &crossing(), &SampleConfig::default());
-        let refs: Vec<&Sample> = owned.iter().collect();
-        let cfg = TrainConfig {
+    /// Networks of 8 units trained for 2 epochs: quick, for the tests of what is done
+    /// with a model rather than of what it learns.
+    pub(crate) fn tiny_config() -> TrainConfig {
+        TrainConfig {
             intent: IntentTrainConfig {
                 hidden: 8,
                 epochs: 2,
@@ -299,8 +299,13 @@ pub(crate) mod tests {
                 batch: 8,
                 ..TrajectoryTrainConfig::default()
             },
-        };
-        let models = train_models(&refs, &cfg, 30);
+        }
+    }
+
+    pub(crate) fn tiny_models() -> (Vec<Sample>, Models) {
+        let owned = samples_of(RecordingId(1), &crossing(), &SampleConfig::default());
+        let refs: Vec<&Sample> = owned.iter().collect();
+        let models = train_models(&refs, &tiny_config(), 30);
         (owned, models)
     }
 

@@ -18,6 +18,8 @@
 
 use super::samples::{Context, DT_S, LaneKey, Sample, State};
 use crate::types::RecordingId;
+use burn::module::Module;
+use burn::record::{BinBytesRecorder, FullPrecisionSettings, Recorder, RecorderError};
 use burn::tensor::backend::Backend;
 use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
@@ -314,6 +316,18 @@ impl Normalisation {
             device,
         )
     }
+}
+
+/// A network's weights as burn's binary record at full precision.
+pub fn weights_of<B: Backend, M: Module<B>>(net: &M) -> Result<Vec<u8>, RecorderError> {
+    BinBytesRecorder::<FullPrecisionSettings>::default().record(net.clone().into_record(), ())
+}
+
+/// `net` with the weights of `bytes` (saved by [`weights_of`]).
+pub fn with_weights<B: Backend, M: Module<B>>(net: M, bytes: Vec<u8>) -> Result<M, RecorderError> {
+    let record =
+        BinBytesRecorder::<FullPrecisionSettings>::default().load(bytes, &Default::default())?;
+    Ok(net.load_record(record))
 }
 
 /// A deterministic shuffle of `0..n` (SplitMix64 keyed by `seed`).

@@ -13,7 +13,6 @@ use burn::module::{AutodiffModule, Module};
 use burn::nn::loss::{BinaryCrossEntropyLossConfig, CrossEntropyLossConfig};
 use burn::nn::{Linear, LinearConfig, Lstm, LstmConfig};
 use burn::optim::{AdamConfig, GradientsParams, Optimizer};
-use burn::record::{BinBytesRecorder, FullPrecisionSettings, Recorder};
 use burn::tensor::activation::{sigmoid, softmax};
 use burn::tensor::backend::Backend;
 use burn::tensor::{Int, Tensor, TensorData};
@@ -223,8 +222,7 @@ impl IntentModel {
 
     /// The network's weights (burn's binary record at full precision).
     pub fn weights(&self) -> Result<Vec<u8>, burn::record::RecorderError> {
-        BinBytesRecorder::<FullPrecisionSettings>::default()
-            .record(self.net.clone().into_record(), ())
+        features::weights_of(&self.net)
     }
 
     /// A network saved by [`IntentModel::weights`] with the normalisation and
@@ -234,9 +232,10 @@ impl IntentModel {
         norm: Normalisation,
         config: IntentTrainConfig,
     ) -> Result<IntentModel, burn::record::RecorderError> {
-        let device = Default::default();
-        let record = BinBytesRecorder::<FullPrecisionSettings>::default().load(bytes, &device)?;
-        let net = IntentNet::<Infer>::new(config.hidden, &device).load_record(record);
+        let net = features::with_weights(
+            IntentNet::<Infer>::new(config.hidden, &Default::default()),
+            bytes,
+        )?;
         Ok(IntentModel {
             net,
             norm,

@@ -121,8 +121,6 @@ pub async fn train_and_record(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::predict::intent::IntentTrainConfig;
-    use crate::predict::trajectory::TrajectoryTrainConfig;
 
     #[test]
     fn versions_name_the_time_and_the_seed() {
@@ -139,20 +137,7 @@ mod tests {
             rec.meta.video_sha256 = hash.into();
             store.write_recording(&rec).await.unwrap();
         }
-        let cfg = TrainConfig {
-            intent: IntentTrainConfig {
-                hidden: 8,
-                epochs: 2,
-                batch: 8,
-                ..IntentTrainConfig::default()
-            },
-            trajectory: TrajectoryTrainConfig {
-                hidden: 8,
-                epochs: 2,
-                batch: 8,
-                ..TrajectoryTrainConfig::default()
-            },
-        };
+        let cfg = crate::predict::bundle::tests::tiny_config();
         let out = dir.path().join("models");
         let t = train_and_record(&store, &out, &SampleConfig::default(), 4, &cfg)
             .await

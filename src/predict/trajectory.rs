@@ -20,7 +20,6 @@ use burn::module::{AutodiffModule, Module};
 use burn::nn::loss::{MseLoss, Reduction};
 use burn::nn::{Linear, LinearConfig, Lstm, LstmConfig, Relu};
 use burn::optim::{AdamConfig, GradientsParams, Optimizer};
-use burn::record::{BinBytesRecorder, FullPrecisionSettings, Recorder};
 use burn::tensor::backend::Backend;
 use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
@@ -309,8 +308,7 @@ impl TrajectoryModel {
 
     /// The network's weights (burn's binary record at full precision).
     pub fn weights(&self) -> Result<Vec<u8>, burn::record::RecorderError> {
-        BinBytesRecorder::<FullPrecisionSettings>::default()
-            .record(self.net.clone().into_record(), ())
+        features::weights_of(&self.net)
     }
 
     /// A network saved by [`TrajectoryModel::weights`].
@@ -322,10 +320,10 @@ impl TrajectoryModel {
         horizon_len: usize,
     ) -> Result<TrajectoryModel, burn::record::RecorderError> {
         let device = Default::default();
-        let record = BinBytesRecorder::<FullPrecisionSettings>::default().load(bytes, &device)?;
-        let net =
-            TrajectoryNet::<Infer>::new(config.hidden, variant.extra_len(), horizon_len, &device)
-                .load_record(record);
+        let net = features::with_weights(
+            TrajectoryNet::<Infer>::new(config.hidden, variant.extra_len(), horizon_len, &device),
+            bytes,
+        )?;
         Ok(TrajectoryModel {
             net,
             variant,
