@@ -36,6 +36,40 @@ pub struct BackgroundConfig {
     pub road_window_px: i32,
     /// The samples together hold at most this many bytes (4K frames: 30 samples).
     pub max_sample_bytes: usize,
+    /// The road recurring between the vehicles of a queue.
+    pub recur: RecurConfig,
+}
+
+/// Tuning of the repair where the road shows only between the vehicles of a queue
+/// (`restore_recurring`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecurConfig {
+    /// The road's value must be seen in at least this many samples...
+    pub min_samples: usize,
+    /// ...in at least this many separate visits (a vehicle waiting is one visit).
+    pub min_visits: usize,
+    /// ...and be within this many levels (any channel) of the typical colour around.
+    pub road_levels: f32,
+    /// The value replaced must fill at least this share of the stretch of samples it
+    /// spans (one vehicle's wait, not a marking seen between passing vehicles)...
+    pub one_stretch: f32,
+    /// ...and span at most this share of the samples (not the whole recording).
+    pub max_stretch: f32,
+    /// The square over which the typical colour around (medians) is taken, px.
+    pub window_px: i32,
+}
+
+impl Default for RecurConfig {
+    fn default() -> Self {
+        RecurConfig {
+            min_samples: 3,
+            min_visits: 2,
+            road_levels: 30.0,
+            one_stretch: 0.75,
+            max_stretch: 0.9,
+            window_px: 113,
+        }
+    }
 }
 
 impl Default for BackgroundConfig {
@@ -49,6 +83,7 @@ impl Default for BackgroundConfig {
             ambiguity_open_px: 7,
             road_window_px: 41,
             max_sample_bytes: 768 << 20,
+            recur: RecurConfig::default(),
         }
     }
 }
@@ -147,7 +182,11 @@ impl BackgroundBuilder {
         let (mut image, alt) = stable_states(&self.samples, w * h, &self.cfg);
         let ambiguous = open_mask(&alt, w, h, self.cfg.ambiguity_open_px)?;
         let local = local_mean(&image, &ambiguous, w, h, self.cfg.road_window_px)?;
-        let pixels_restored = restore(&mut image, &alt, &ambiguous, &local, &self.cfg);
+        let typical = local_median(&image, &ambiguous, w, h, self.cfg.recur.window_px);
+        let pixels_restored = restore(&mut image, &alt, &ambiguous, &local, &self.cfg)
+            + restore_recurring(&mut image, &self.samples, &typical, &self.cfg);
+        // The road colour the detector sees ghosts by, from the repaired background.
+        let local = local_mean(&image, &ambiguous, w, h, self.cfg.road_window_px)?;
         let road_colour: Vec<u8> = local
             .chunks_exact(3)
             .flat_map(|r| {
@@ -474,6 +513,217 @@ fn restore(
     restored
 }
 
+/// Where the background is still far from the typical colour around, looks among all
+/// the samples (not only stable runs) for a recurring value close to it. In a queue that
+/// moves up now and then, the road under it shows only in the gaps that pass by, a
+/// sample here and there, seldom three in a row; but it is the same colour each time,
+/// while each vehicle that waited there shows in one stretch of samples. So the
+/// background value is replaced when it came from one stretch of time (a vehicle
+/// waiting) and another value, seen in several samples on separate visits, is clearly
+/// closer to the road colour around. A lane marking, seen between passing vehicles all
+/// along, keeps its value; so does one that a queue covered for a while, since the
+/// waiting vehicle that could replace it is a single visit. The colour around is a
+/// median (`local_median`), so a marking or a kerb next to a lane does not pull it.
+/// Returns the pixels replaced.
+fn restore_recurring(
+    image: &mut [u8],
+    samples: &[Vec<u8>],
+    typical: &[f32],
+    cfg: &BackgroundConfig,
+) -> usize {
+    // Both halves of the image in parallel, each thread with its own slice.
+    let half = (image.len() / 3).div_ceil(2);
+    let (a, b) = image.split_at_mut(half * 3);
+    std::thread::scope(|sc| {
+        let first = sc.spawn(|| recur_range(0, a, samples, typical, cfg));
+        recur_range(half, b, samples, typical, cfg) + first.join().expect("background thread")
+    })
+}
+
+/// `restore_recurring` over the pixels from `p0` on that `image` (a slice) holds.
+fn recur_range(
+    p0: usize,
+    image: &mut [u8],
+    samples: &[Vec<u8>],
+    typical: &[f32],
+    cfg: &BackgroundConfig,
+) -> usize {
+    let RecurConfig {
+        min_samples,
+        min_visits,
+        road_levels,
+        one_stretch,
+        max_stretch,
+        ..
+    } = cfg.recur;
+    let margin = cfg.differ_levels as f32;
+    let tol = cfg.stable_levels as i32;
+    let n_px = image.len() / 3;
+    let dist = |v: &[f32], r: &[f32]| -> f32 {
+        v.iter()
+            .zip(r)
+            .map(|(&x, &y)| (x - y).abs())
+            .fold(0.0, f32::max)
+    };
+    let mut restored = 0;
+    let mut vals: Vec<[u8; 3]> = Vec::with_capacity(samples.len());
+    // Clusters: (sum of BGR, count, first index, last index), centre = sum / count.
+    let mut clusters: Vec<([u32; 3], usize, usize, usize)> = Vec::new();
+    let mut member: Vec<usize> = Vec::with_capacity(samples.len());
+    for i in 0..n_px {
+        let p = p0 + i;
+        let r = &typical[p * 3..p * 3 + 3];
+        if r[0] < 0.0 {
+            continue;
+        }
+        let bg = [0, 1, 2].map(|c| image[i * 3 + c] as f32);
+        let d_bg = dist(&bg, r);
+        if d_bg <= margin {
+            continue;
+        }
+        vals.clear();
+        vals.extend(
+            samples
+                .iter()
+                .map(|s| [s[p * 3], s[p * 3 + 1], s[p * 3 + 2]])
+                .filter(|q| is_valid(q)),
+        );
+        if vals.len() < 2 * min_samples {
+            continue;
+        }
+        clusters.clear();
+        member.clear();
+        for (j, v) in vals.iter().enumerate() {
+            let near = clusters.iter().position(|(sum, n, _, _)| {
+                (0..3).all(|c| ((sum[c] / *n as u32) as i32 - v[c] as i32).abs() <= tol)
+            });
+            let k = match near {
+                Some(k) => {
+                    let cl = &mut clusters[k];
+                    for c in 0..3 {
+                        cl.0[c] += v[c] as u32;
+                    }
+                    cl.1 += 1;
+                    cl.3 = j;
+                    k
+                }
+                None => {
+                    clusters.push(([v[0] as u32, v[1] as u32, v[2] as u32], 1, j, j));
+                    clusters.len() - 1
+                }
+            };
+            member.push(k);
+        }
+        let centre = |k: usize| -> [f32; 3] {
+            let (sum, n, _, _) = clusters[k];
+            [0, 1, 2].map(|c| sum[c] as f32 / n as f32)
+        };
+        // The background's own cluster: the one nearest its value.
+        let Some(own) = (0..clusters.len())
+            .min_by(|&a, &b| dist(&centre(a), &bg).total_cmp(&dist(&centre(b), &bg)))
+        else {
+            continue;
+        };
+        let (_, n_own, first, last) = clusters[own];
+        let stretch = last - first + 1;
+        if dist(&centre(own), &bg) > tol as f32
+            || (n_own as f32) < one_stretch * stretch as f32
+            || stretch as f32 > max_stretch * vals.len() as f32
+        {
+            continue; // not one stretch of time: what the scene shows between vehicles
+        }
+        // Visits of each cluster: stretches of its members with other values between.
+        let visits = |k: usize| -> usize {
+            let mut n = 0;
+            let mut prev: Option<usize> = None;
+            for (i, &m) in member.iter().enumerate() {
+                if m == k {
+                    if prev.is_none_or(|q| i > q + 1) {
+                        n += 1;
+                    }
+                    prev = Some(i);
+                }
+            }
+            n
+        };
+        let best = (0..clusters.len())
+            .filter(|&k| k != own && clusters[k].1 >= min_samples && visits(k) >= min_visits)
+            .min_by(|&a, &b| dist(&centre(a), r).total_cmp(&dist(&centre(b), r)));
+        let Some(best) = best else { continue };
+        let c = centre(best);
+        let d = dist(&c, r);
+        if d <= road_levels && d < d_bg - margin {
+            for ch in 0..3 {
+                image[i * 3 + ch] = c[ch].round().clamp(1.0, 255.0) as u8;
+            }
+            restored += 1;
+        }
+    }
+    restored
+}
+
+/// The typical colour around each pixel of the pixels without a second value: per cell
+/// of `CELL` px the channel medians, then the medians of those over the cells within
+/// about `window` px; -1 where there is none. Medians, not means: the lane markings,
+/// kerbs and stains next to a lane are a minority of any neighbourhood and do not pull
+/// the road's colour towards theirs.
+fn local_median(image: &[u8], has_alt: &[u8], w: usize, h: usize, window: i32) -> Vec<f32> {
+    const CELL: usize = 16;
+    let (cw, ch) = (w.div_ceil(CELL), h.div_ceil(CELL));
+    let mut cells: Vec<Option<[u8; 3]>> = vec![None; cw * ch];
+    let mut chan: Vec<u8> = Vec::with_capacity(CELL * CELL);
+    let mut vals: Vec<[u8; 3]> = Vec::with_capacity(CELL * CELL);
+    for cy in 0..ch {
+        for cx in 0..cw {
+            vals.clear();
+            for y in cy * CELL..((cy + 1) * CELL).min(h) {
+                for x in cx * CELL..((cx + 1) * CELL).min(w) {
+                    let p = y * w + x;
+                    let px = &image[p * 3..p * 3 + 3];
+                    if has_alt[p] == 0 && is_valid(px) {
+                        vals.push([px[0], px[1], px[2]]);
+                    }
+                }
+            }
+            if vals.len() * 4 >= CELL * CELL {
+                cells[cy * cw + cx] = Some(channel_median(&vals, &mut chan));
+            }
+        }
+    }
+    let k = ((window as usize).div_ceil(CELL) / 2).max(1) as isize;
+    let mut smooth: Vec<Option<[u8; 3]>> = vec![None; cw * ch];
+    for cy in 0..ch as isize {
+        for cx in 0..cw as isize {
+            vals.clear();
+            for dy in -k..=k {
+                for dx in -k..=k {
+                    let (x, y) = (cx + dx, cy + dy);
+                    if x >= 0 && y >= 0 && (x as usize) < cw && (y as usize) < ch {
+                        if let Some(c) = cells[y as usize * cw + x as usize] {
+                            vals.push(c);
+                        }
+                    }
+                }
+            }
+            if !vals.is_empty() {
+                smooth[cy as usize * cw + cx as usize] = Some(channel_median(&vals, &mut chan));
+            }
+        }
+    }
+    let mut out = vec![-1f32; w * h * 3];
+    for y in 0..h {
+        for x in 0..w {
+            if let Some(c) = smooth[(y / CELL) * cw + x / CELL] {
+                let p = y * w + x;
+                for i in 0..3 {
+                    out[p * 3 + i] = c[i] as f32;
+                }
+            }
+        }
+    }
+    out
+}
+
 /// The mean colour of the pixels without a second value in a `window` square around each
 /// pixel (normalised box filter); -1 where there is none.
 fn local_mean(
@@ -620,6 +870,74 @@ mod tests {
         let p = 18 * W + 20;
         assert_eq!(bg.valid_counts[p], 40);
         assert!(bg.foreground_counts[p] >= 30, "{}", bg.foreground_counts[p]);
+    }
+
+    /// A colour that differs from sample to sample: what traffic driving by shows.
+    fn passing(k: usize) -> [u8; 3] {
+        [
+            (40 + 53 * k % 200) as u8,
+            (230 - 37 * k % 190) as u8,
+            (60 + 71 * k % 180) as u8,
+        ]
+    }
+
+    #[test]
+    fn the_road_seen_only_between_queued_vehicles_is_the_background() {
+        let mut rng = SimRng::new(7);
+        let empty = road(&mut rng);
+        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
+        for k in 0..40 {
+            let mut f = empty.clone();
+            match k {
+                // One vehicle waits, the queue creeps on (the road shows in single
+                // samples between the vehicles rolling by), the next one waits.
+                0..15 => paint(&mut f, 10, 5, 30, 13, [236, 238, 240]),
+                15..25 if k % 3 != 1 => paint(&mut f, 10, 5, 30, 13, passing(k)),
+                15..25 => {}
+                _ => paint(&mut f, 10, 5, 30, 13, [40, 40, 160]),
+            }
+            b.add_reference_pixels(noisy(&f, &mut rng, 1.0));
+        }
+        let bg = b.build().unwrap();
+        let wrong = (5..13)
+            .flat_map(|y| (10..30).map(move |x| y * W + x))
+            .filter(|&p| differs(&bg.image[p * 3..p * 3 + 3], &empty[p * 3..p * 3 + 3], 12))
+            .count();
+        assert!(wrong <= 8, "{wrong} of 160 px under the queue are not road");
+    }
+
+    #[test]
+    fn a_marking_keeps_its_colour_when_vehicles_close_to_the_road_colour_covered_it() {
+        // `restore_recurring` alone, on a background that is right: the lane line.
+        let mut rng = SimRng::new(8);
+        let empty = road(&mut rng);
+        let typical = vec![88f32; W * H * 3];
+        let cfg = BackgroundConfig::default();
+        for waits_at_the_end in [false, true] {
+            let samples: Vec<Vec<u8>> = (0..40)
+                .map(|k| {
+                    let mut f = empty.clone();
+                    if waits_at_the_end && k >= 28 {
+                        // A grey car, close to the road's colour, waits on the line.
+                        paint(&mut f, 10, 17, 30, 24, [110, 112, 116]);
+                    } else if k % 5 == 2 {
+                        // Traffic drives over it now and then: grey cars all along,
+                        // or cars of every colour.
+                        let c = if waits_at_the_end {
+                            passing(k)
+                        } else {
+                            [108, 110, 114]
+                        };
+                        paint(&mut f, 10, 17, 30, 24, c);
+                    }
+                    noisy(&f, &mut rng, 1.0)
+                })
+                .collect();
+            let mut image = empty.clone();
+            let n = restore_recurring(&mut image, &samples, &typical, &cfg);
+            assert_eq!(n, 0, "waits at the end: {waits_at_the_end}");
+            assert_eq!(image, empty);
+        }
     }
 
     #[test]
