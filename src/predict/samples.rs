@@ -195,16 +195,21 @@ fn travel_rad(arm: &SiteArm) -> f64 {
     arm.heading_rad() + std::f64::consts::PI
 }
 
-/// The approach lane of a vehicle with `history` (oldest first) on `site`.
-pub fn lane_key(site: Option<&SiteModel>, history: &[State]) -> Option<LaneKey> {
-    let (arm, lane) = approach(site?, history)?;
+/// The key of entry lane `lane` (`None`: not seen in one) of `arm`.
+fn key_of(arm: &SiteArm, lane: Option<u32>) -> LaneKey {
     let deg = travel_rad(arm).to_degrees().rem_euclid(360.0);
-    Some(LaneKey {
+    LaneKey {
         travel_deg5: (deg / 5.0).round() as u32 % 72,
         lanes_in: arm.lanes_in,
         lanes_out: arm.lanes_out,
         lane: lane.unwrap_or(0),
-    })
+    }
+}
+
+/// The approach lane of a vehicle with `history` (oldest first) on `site`.
+pub fn lane_key(site: Option<&SiteModel>, history: &[State]) -> Option<LaneKey> {
+    let (arm, lane) = approach(site?, history)?;
+    Some(key_of(arm, lane))
 }
 
 /// The context of a target with `history` (oldest first) and a counterpart with
@@ -238,7 +243,7 @@ pub fn context_of(site: Option<&SiteModel>, history: &[State], other: &[State]) 
         lanes_in: arm.lanes_in,
         lanes_out: arm.lanes_out,
         references,
-        target_lane: lane_key(Some(site), history),
+        target_lane: Some(key_of(arm, lane)),
         other_lane: lane_key(Some(site), other),
     }
 }
