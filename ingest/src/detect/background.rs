@@ -600,8 +600,8 @@ fn recur_range(
             let k = match near {
                 Some(k) => {
                     let cl = &mut clusters[k];
-                    for c in 0..3 {
-                        cl.0[c] += v[c] as u32;
+                    for (sum, &x) in cl.0.iter_mut().zip(v) {
+                        *sum += x as u32;
                     }
                     cl.1 += 1;
                     cl.3 = j;
@@ -698,10 +698,12 @@ fn local_median(image: &[u8], has_alt: &[u8], w: usize, h: usize, window: i32) -
             for dy in -k..=k {
                 for dx in -k..=k {
                     let (x, y) = (cx + dx, cy + dy);
-                    if x >= 0 && y >= 0 && (x as usize) < cw && (y as usize) < ch {
-                        if let Some(c) = cells[y as usize * cw + x as usize] {
-                            vals.push(c);
-                        }
+                    let inside = x >= 0 && y >= 0 && (x as usize) < cw && (y as usize) < ch;
+                    if let Some(c) = inside
+                        .then(|| cells[y as usize * cw + x as usize])
+                        .flatten()
+                    {
+                        vals.push(c);
                     }
                 }
             }
