@@ -477,6 +477,14 @@ fn open_mask(second: &[u8], w: usize, h: usize, d: i32) -> opencv::Result<Vec<u8
     Ok(out.data_bytes()?.to_vec())
 }
 
+/// The largest difference between two colours over their channels, levels.
+fn max_channel_gap(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| (x - y).abs())
+        .fold(0.0, f32::max)
+}
+
 /// Chooses, where a pixel has two states, the second one when it is clearly closer to
 /// the local road colour (the mean of the unambiguous pixels around). A waiting vehicle
 /// or its shadow is not the colour of the road around it; the road is. Returns the pixels
@@ -498,12 +506,7 @@ fn restore(
         if r[0] < 0.0 {
             continue;
         }
-        let dist = |v: &[u8]| -> f32 {
-            v.iter()
-                .zip(r)
-                .map(|(&x, &y)| (x as f32 - y).abs())
-                .fold(0.0, f32::max)
-        };
+        let dist = |v: &[u8]| max_channel_gap(&[v[0] as f32, v[1] as f32, v[2] as f32], r);
         let alt = &second[p * 4..p * 4 + 3];
         if dist(alt) < dist(&image[p * 3..p * 3 + 3]) - margin {
             image[p * 3..p * 3 + 3].copy_from_slice(alt);
@@ -559,12 +562,7 @@ fn recur_range(
     let margin = cfg.differ_levels as f32;
     let tol = cfg.stable_levels as i32;
     let n_px = image.len() / 3;
-    let dist = |v: &[f32], r: &[f32]| -> f32 {
-        v.iter()
-            .zip(r)
-            .map(|(&x, &y)| (x - y).abs())
-            .fold(0.0, f32::max)
-    };
+    let dist = max_channel_gap;
     let mut restored = 0;
     let mut vals: Vec<[u8; 3]> = Vec::with_capacity(samples.len());
     // Clusters: (sum of BGR, count, first index, last index), centre = sum / count.
