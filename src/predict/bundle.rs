@@ -358,6 +358,16 @@ pub(crate) mod tests {
         assert!(path.ends_with("20261215T000000Z-seed7.ufpm"));
         let back = read(dir.path()).unwrap();
         assert_eq!(back.meta, meta);
+        // Every float of the metadata (normalisation, timings) comes back bit for bit.
+        let mut odd = meta.clone();
+        let mut x = 0.123_456_789_f64;
+        for i in 0..2000 {
+            x = (x * 1.618_033 + f64::from(i) * 1e-3).fract() * 500.0;
+            odd.train_seconds = x;
+            let json = serde_json::to_vec(&odd).unwrap();
+            let again: ModelMetadata = serde_json::from_slice(&json).unwrap();
+            assert_eq!(again.train_seconds.to_bits(), x.to_bits(), "{x}");
+        }
         assert_eq!(back.intent.predict(&s), models.intent.predict(&s));
         let dirs = vec![1; s.len()];
         for (a, b) in back.trajectory.iter().zip(&models.trajectory) {

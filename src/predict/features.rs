@@ -323,8 +323,11 @@ pub fn weights_of<B: Backend, M: Module<B>>(net: &M) -> Result<Vec<u8>, Recorder
     BinBytesRecorder::<FullPrecisionSettings>::default().record(net.clone().into_record(), ())
 }
 
-/// `net` with the weights of `bytes` (saved by [`weights_of`]).
+/// `net` with the weights of `bytes` (saved by [`weights_of`]). Loading into a network
+/// not yet used draws its initial weights first, so it holds the [`training_lock`]: a
+/// model loaded on one thread never takes numbers from a training seeded on another.
 pub fn with_weights<B: Backend, M: Module<B>>(net: M, bytes: Vec<u8>) -> Result<M, RecorderError> {
+    let _guard = training_lock();
     let record =
         BinBytesRecorder::<FullPrecisionSettings>::default().load(bytes, &Default::default())?;
     Ok(net.load_record(record))
@@ -366,10 +369,11 @@ pub fn learning_rate(base: f64, epoch: usize, epochs: usize) -> f64 {
 }
 
 /// Held while a network draws its initial weights. The backend's random generator is
-/// one per process and burn draws weights lazily, at their first use: a training seeds
-/// the generator and runs one pass under this lock, so that trainings on other threads
-/// cannot interleave their draws with its own and a seed gives one model; the rest of a
-/// training draws nothing and runs beside the others.
+/// one per process and burn draws weights lazily, at their first use (loading weights
+/// into a fresh network draws too): a training seeds the generator and runs one pass
+/// under this lock, and [`with_weights`] loads under it, so that nothing on another
+/// thread interleaves its draws with a training's and a seed gives one model; the rest
+/// of a training draws nothing and runs beside the others.
 pub fn training_lock() -> std::sync::MutexGuard<'static, ()> {
     static TRAINING: std::sync::Mutex<()> = std::sync::Mutex::new(());
     TRAINING.lock().unwrap_or_else(|e| e.into_inner())

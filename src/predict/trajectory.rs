@@ -455,7 +455,32 @@ mod tests {
         };
         let dirs = vec![1; s.len()];
         let a = train(&s, Variant::IntentionReference, 30, &cfg);
-        let b = train(&s, Variant::IntentionReference, 30, &cfg);
+        // Loading a model draws from the process's generator: a server or a test loading
+        // models on another thread meanwhile must not change what the seed gives.
+        let weights = a.weights().unwrap();
+        use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+        let (done, loads) = (AtomicBool::new(false), AtomicUsize::new(0));
+        let b = std::thread::scope(|scope| {
+            scope.spawn(|| {
+                while !done.load(Ordering::Relaxed) {
+                    let m = TrajectoryModel::from_weights(
+                        weights.clone(),
+                        a.variant,
+                        a.norm.clone(),
+                        cfg,
+                        30,
+                    );
+                    assert!(m.is_ok());
+                    loads.fetch_add(1, Ordering::Relaxed);
+                }
+            });
+            while loads.load(Ordering::Relaxed) == 0 {
+                std::thread::yield_now();
+            }
+            let b = train(&s, Variant::IntentionReference, 30, &cfg);
+            done.store(true, Ordering::Relaxed);
+            b
+        });
         assert_eq!(a.predict(&s, &dirs, 30), b.predict(&s, &dirs, 30));
         let back =
             TrajectoryModel::from_weights(a.weights().unwrap(), a.variant, a.norm.clone(), cfg, 30)
