@@ -114,6 +114,10 @@ pub struct Background {
     /// around. Where the background is far from it (a vehicle no road was ever seen
     /// under), a frame showing this colour shows the road, not a vehicle.
     pub road_colour: Vec<u8>,
+    /// The typical road colour around each pixel (BGR; 0 where unknown): medians of the
+    /// unambiguous pixels over about 11 m, which the markings, kerbs and waiting vehicles
+    /// beside a lane do not pull.
+    pub road_typical: Vec<u8>,
 }
 
 impl BackgroundBuilder {
@@ -200,6 +204,16 @@ impl BackgroundBuilder {
                 })
             })
             .collect();
+        let road_typical: Vec<u8> = typical
+            .iter()
+            .map(|&v| {
+                if v < 0.0 {
+                    0
+                } else {
+                    v.round().clamp(1.0, 255.0) as u8
+                }
+            })
+            .collect();
         let (foreground_counts, valid_counts) =
             counts(&self.samples, &image, self.cfg.differ_levels);
         Ok(Background {
@@ -211,6 +225,7 @@ impl BackgroundBuilder {
             foreground_counts,
             valid_counts,
             road_colour,
+            road_typical,
         })
     }
 }

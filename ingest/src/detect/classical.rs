@@ -62,6 +62,7 @@ pub struct ClassicalDetector {
     cfg: ClassicalConfig,
     background: Vec<u8>,
     road_colour: Vec<u8>,
+    road_typical: Vec<u8>,
     size: Size,
     /// 255 on the road (detections elsewhere are dropped).
     road: Option<Vec<u8>>,
@@ -100,6 +101,7 @@ impl ClassicalDetector {
             cfg,
             background: background.image.clone(),
             road_colour: background.road_colour.clone(),
+            road_typical: background.road_typical.clone(),
             size,
             road,
             open_kernel: imgproc::get_structuring_element(
@@ -121,7 +123,91 @@ impl ClassicalDetector {
         let warped = warp_to_reference(frame_bgr, ref_from_frame, self.size)?;
         let valid = frame_footprint(frame_bgr.size()?, ref_from_frame, self.size, 1)?;
         let mask = self.foreground(&warped, &valid)?;
-        self.boxes(frame_index, &mask, &valid)
+        let mut found = self.boxes(frame_index, &mask, &valid)?;
+        let (w, v) = (warped.data_bytes()?, valid.data_bytes()?);
+        let gain = frame_gain(w, &self.background, v);
+        for d in found.iter_mut().filter(|d| !d.truncated) {
+            self.complete_in_background(d, w, v, gain);
+        }
+        Ok(found)
+    }
+
+    /// Lengthens a box over the part of its vehicle that the background holds: a vehicle
+    /// that waited long enough to be partly taken into the background shows as
+    /// foreground only where the road was put back under it. Beyond each end of the box,
+    /// slices across it where the frame matches the background and the background is
+    /// not the road (far from its typical colour) are that vehicle, up to the first slice
+    /// that is not. An end whose run does not stop within the longest vehicle of the
+    /// box's width (another vehicle standing in the background, a queue) is left alone.
+    fn complete_in_background(&self, d: &mut Detection, w: &[u8], v: &[u8], gain: f32) {
+        if self.road_typical.len() != v.len() * 3 {
+            return;
+        }
+        let k = self.cfg.m_per_px;
+        let max_len = if d.width_px * k < 2.3 { 6.2 } else { 13.0 } / k;
+        let along = unit(d.axis_ref_rad);
+        let across = Vec2::new(-along.y, along.x);
+        let (width, height) = (self.size.width as i64, self.size.height as i64);
+        let half_w = (d.width_px / 2.0 - 1.0).max(1.0);
+        let levels = self.cfg.fg_levels as f32;
+        let not_road = 2.0 * levels;
+        let bg = &self.background;
+        let held = |q: Vec2| -> Option<bool> {
+            let (x, y) = (q.x.round() as i64, q.y.round() as i64);
+            if x < 0 || y < 0 || x >= width || y >= height {
+                return None;
+            }
+            let p = (y * width + x) as usize;
+            let rt = &self.road_typical[p * 3..p * 3 + 3];
+            if v[p] == 0 || rt[0] == 0 {
+                return None;
+            }
+            let (mut frame_gap, mut road_gap) = (0.0f32, 0.0f32);
+            for c in 0..3 {
+                let b = bg[p * 3 + c] as f32 * gain;
+                frame_gap = frame_gap.max((w[p * 3 + c] as f32 - b).abs());
+                road_gap = road_gap.max((b - rt[c] as f32 * gain).abs());
+            }
+            Some(frame_gap <= levels && road_gap > not_road)
+        };
+        let slice_held = |at: Vec2| -> bool {
+            let (mut n, mut yes) = (0usize, 0usize);
+            let mut u = -half_w;
+            while u <= half_w {
+                if let Some(h) = held(at + across * u) {
+                    n += 1;
+                    yes += usize::from(h);
+                }
+                u += 1.0;
+            }
+            n as f64 >= half_w && yes as f64 >= 0.7 * n as f64
+        };
+        let mut grown = [0.0f64; 2];
+        for (i, sign) in [1.0f64, -1.0].into_iter().enumerate() {
+            let room = max_len - d.length_px - grown[0];
+            let end = d.center() + along * (sign * d.length_px / 2.0);
+            // Up to two slices in a row may fail (a windscreen, the codec's noise).
+            let (mut t, mut run, mut misses) = (1.0, 0.0, 0);
+            while t <= room + 1.0 && misses < 3 {
+                if slice_held(end + along * (sign * t)) {
+                    run = t;
+                    misses = 0;
+                } else {
+                    misses += 1;
+                }
+                t += 1.0;
+            }
+            if run >= 3.0 && run <= room {
+                grown[i] = run;
+            }
+        }
+        if grown[0] + grown[1] > 0.0 {
+            let shift = (grown[0] - grown[1]) / 2.0;
+            d.x_ref_px += along.x * shift;
+            d.y_ref_px += along.y * shift;
+            d.length_px += grown[0] + grown[1];
+            d.class = class_from_size(d.length_px * k, d.width_px * k);
+        }
     }
 
     /// The foreground mask (255 = vehicle) of a warped frame.
@@ -560,6 +646,7 @@ mod tests {
             foreground_counts: vec![0; (W * H) as usize],
             valid_counts: vec![0; (W * H) as usize],
             road_colour,
+            road_typical: Vec::new(),
         }
     }
 
@@ -621,6 +708,53 @@ mod tests {
         let found = d.boxes(0, &fg, &all_valid()).unwrap();
         assert_eq!(found.len(), 1, "{found:?}");
         assert!((found[0].x_ref_px - 144.0).abs() < 1.5, "{:?}", found[0]);
+    }
+
+    #[test]
+    fn a_vehicle_half_in_the_background_is_completed_but_not_into_a_queue() {
+        // The background holds the front of a white car (x 50..74; the road was put
+        // back under its rear); the frame shows the whole car, x 50..96.
+        let with_white = |x0: i32, x1: i32| {
+            let mut image = vec![90u8; (W * H * 3) as usize];
+            for y in 40..58 {
+                for x in x0..x1 {
+                    let p = ((y * W + x) * 3) as usize;
+                    image[p..p + 3].fill(230);
+                }
+            }
+            image
+        };
+        let frame_with = |x0: i32| {
+            let mut frame =
+                Mat::new_size_with_default(Size::new(W, H), core::CV_8UC3, Scalar::all(90.0))
+                    .unwrap();
+            imgproc::rectangle(
+                &mut frame,
+                Rect::new(x0, 40, 96 - x0, 18),
+                Scalar::all(230.0),
+                -1,
+                imgproc::LINE_8,
+                0,
+            )
+            .unwrap();
+            frame
+        };
+        let found_with = |image: Vec<u8>, frame: Mat| {
+            let mut bg = background(image, vec![90; (W * H * 3) as usize]);
+            bg.road_typical = vec![90; (W * H * 3) as usize];
+            let d = ClassicalDetector::new(&bg, None, ClassicalConfig::new(0.1)).unwrap();
+            d.detect(0, &frame, &Homography::identity()).unwrap()
+        };
+        let found = found_with(with_white(50, 74), frame_with(50));
+        assert_eq!(found.len(), 1, "{found:?}");
+        let b = &found[0];
+        assert!((b.length_px - 45.0).abs() < 3.0, "{b:?}");
+        assert!((b.x_ref_px - 72.5).abs() < 2.0, "{b:?}");
+        // A white vehicle standing right in front of it, in the background and in the
+        // frame: the run is longer than any car, so the box keeps to what it sees.
+        let found = found_with(with_white(10, 74), frame_with(10));
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert!(found[0].length_px < 25.0, "{:?}", found[0]);
     }
 
     #[test]
