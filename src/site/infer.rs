@@ -5,8 +5,9 @@
 //! - **arms**: peaks of the directions (seen from the centre) of the moving points
 //!   15–80 m out, each arm's direction refined to the mean direction of travel there;
 //! - **lanes**: peaks of the lateral offsets of the vehicles driving in (entry lanes)
-//!   and out (exit lanes); the centre line half a lane inside the innermost exit lane
-//!   (always driven, where an entry left-turn bay may not be); the lane width the median
+//!   and out (exit lanes; an exit peak among the entry lanes is wrong-way tracks and
+//!   dropped); the centre line half a lane inside the innermost exit lane (always
+//!   driven, where an entry left-turn bay may not be); the lane width the median
 //!   spacing of neighbouring lanes (an arm with one lane each way
 //!   gets the spacing of its two lanes, and failing that 3.5 m, said in the notes);
 //! - **stop line**: half a metre before the front of the first vehicle of each queue
@@ -156,6 +157,21 @@ fn offset_peaks(d: &[f64]) -> Vec<f64> {
     out
 }
 
+/// The exit-lane peaks `out` that lie beyond the entry lanes `entry` (driving on the
+/// right, exit offsets are smaller): an exit peak among the entry lanes is a few
+/// tracks driving the wrong way there (a ghost, a swapped identity), and taken as the
+/// innermost exit lane it would move the centre line by a lane.
+fn exit_lanes_beside(entry: &[f64], out: Vec<f64>) -> Vec<f64> {
+    const HALF_NARROWEST_LANE_M: f64 = 1.25;
+    match entry.iter().copied().reduce(f64::min) {
+        Some(inner_in) => out
+            .into_iter()
+            .filter(|&d| d < inner_in - HALF_NARROWEST_LANE_M)
+            .collect(),
+        None => out,
+    }
+}
+
 /// The median spacing of neighbouring offsets, if there are two or more.
 fn spacing(peaks: &[f64]) -> Vec<f64> {
     let mut s = peaks.to_vec();
@@ -273,7 +289,7 @@ fn arms_around(center: Vec2, points: &[TrackPoint], notes: &mut Vec<String>) -> 
             }
         }
         let pin = offset_peaks(&d_in);
-        let pout = offset_peaks(&d_out);
+        let pout = exit_lanes_beside(&pin, offset_peaks(&d_out));
         let inner_in = pin.iter().copied().fold(f64::MAX, f64::min);
         let inner_out = pout.iter().copied().fold(f64::MIN, f64::max);
         let mut gaps: Vec<f64> = spacing(&pin);
@@ -456,6 +472,16 @@ pub fn scale_from_lanes(site: &SiteModel) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_exit_peak_among_the_entry_lanes_is_dropped() {
+        // Entry lanes at 1.9 and 5.4 m; exit lanes at -1.3 and -4.8 m, and a wrong-way
+        // peak at 2.2 m (inside entry lane 1).
+        let kept = exit_lanes_beside(&[1.9, 5.4], vec![-1.3, 2.2, -4.8]);
+        assert_eq!(kept, vec![-1.3, -4.8]);
+        // No entry lanes seen: nothing to judge by.
+        assert_eq!(exit_lanes_beside(&[], vec![2.2]), vec![2.2]);
+    }
 
     #[test]
     fn no_traffic_gives_a_site_that_validation_refuses_and_nothing_panics() {
