@@ -219,6 +219,7 @@ impl ClassicalDetector {
         let cfg = &self.cfg;
         let bg = &self.background;
         let road_colour = &self.road_colour;
+        let road_typical = &self.road_typical;
         let road = self.road.as_deref();
         let n = v.len();
         let half = n.div_ceil(2);
@@ -252,18 +253,23 @@ impl ClassicalDetector {
                     continue;
                 }
                 // A ghost: the road showing where the background holds a vehicle no
-                // road was seen under (it has left).
-                let rc = &road_colour[p * 3..p * 3 + 3];
-                if rc[0] != 0 {
-                    let (mut to_road, mut bg_to_road) = (0.0f32, 0.0f32);
-                    for c in 0..3 {
-                        let road = rc[c] as f32 * gain;
-                        to_road = to_road.max((px[c] as f32 - road).abs());
-                        bg_to_road = bg_to_road.max((bp[c] as f32 * gain - road).abs());
-                    }
-                    if to_road <= cfg.ghost_levels && bg_to_road > 2.0 * cfg.fg_levels as f32 {
-                        continue;
-                    }
+                // road was seen under (it has left), by the local road colour or the
+                // typical one (which markings and stains around do not pull).
+                let ghost_by = |colours: &[u8], bg_far: f32| {
+                    let rc = colours.get(p * 3..p * 3 + 3).filter(|rc| rc[0] != 0);
+                    rc.is_some_and(|rc| {
+                        let (mut to_road, mut bg_to_road) = (0.0f32, 0.0f32);
+                        for c in 0..3 {
+                            let road = rc[c] as f32 * gain;
+                            to_road = to_road.max((px[c] as f32 - road).abs());
+                            bg_to_road = bg_to_road.max((bp[c] as f32 * gain - road).abs());
+                        }
+                        to_road <= cfg.ghost_levels && bg_to_road > bg_far
+                    })
+                };
+                let far = cfg.fg_levels as f32;
+                if ghost_by(road_colour, 2.0 * far) || ghost_by(road_typical, 3.0 * far) {
+                    continue;
                 }
                 *o = 255;
             }
@@ -708,6 +714,21 @@ mod tests {
         let found = d.boxes(0, &fg, &all_valid()).unwrap();
         assert_eq!(found.len(), 1, "{found:?}");
         assert!((found[0].x_ref_px - 144.0).abs() < 1.5, "{:?}", found[0]);
+        // The same by the typical road colour alone (the local mean unknown, as where
+        // markings and the vehicle itself pull it), for a blue vehicle (no shadow's hue).
+        let mut image = bg.image;
+        for y in 40..60 {
+            for x in 50..100 {
+                let p = ((y * W + x) * 3) as usize;
+                image[p..p + 3].copy_from_slice(&[200, 60, 40]);
+            }
+        }
+        let mut bg = background(image, vec![0; (W * H * 3) as usize]);
+        bg.road_typical = vec![90; (W * H * 3) as usize];
+        let d = ClassicalDetector::new(&bg, None, ClassicalConfig::new(0.1)).unwrap();
+        let fg = d.foreground(&frame, &all_valid()).unwrap();
+        let found = d.boxes(0, &fg, &all_valid()).unwrap();
+        assert_eq!(found.len(), 1, "{found:?}");
     }
 
     #[test]
