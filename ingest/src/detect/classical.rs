@@ -122,10 +122,10 @@ impl ClassicalDetector {
     ) -> opencv::Result<Vec<Detection>> {
         let warped = warp_to_reference(frame_bgr, ref_from_frame, self.size)?;
         let valid = frame_footprint(frame_bgr.size()?, ref_from_frame, self.size, 1)?;
-        let mask = self.foreground(&warped, &valid)?;
-        let mut found = self.boxes(frame_index, &mask, &valid)?;
         let (w, v) = (warped.data_bytes()?, valid.data_bytes()?);
         let gain = frame_gain(w, &self.background, v);
+        let mask = self.foreground_with_gain(&warped, &valid, gain)?;
+        let mut found = self.boxes(frame_index, &mask, &valid)?;
         for d in found.iter_mut().filter(|d| !d.truncated) {
             self.complete_in_background(d, w, v, gain);
         }
@@ -212,9 +212,14 @@ impl ClassicalDetector {
 
     /// The foreground mask (255 = vehicle) of a warped frame.
     pub fn foreground(&self, warped: &Mat, valid: &Mat) -> opencv::Result<Mat> {
+        let gain = frame_gain(warped.data_bytes()?, &self.background, valid.data_bytes()?);
+        self.foreground_with_gain(warped, valid, gain)
+    }
+
+    /// [`Self::foreground`] for a frame whose exposure gain is known.
+    fn foreground_with_gain(&self, warped: &Mat, valid: &Mat, gain: f32) -> opencv::Result<Mat> {
         let w = warped.data_bytes()?;
         let v = valid.data_bytes()?;
-        let gain = frame_gain(w, &self.background, v);
         let mut fg = vec![0u8; v.len()];
         let cfg = &self.cfg;
         let bg = &self.background;
