@@ -187,8 +187,14 @@ impl BackgroundBuilder {
         let ambiguous = open_mask(&alt, w, h, self.cfg.ambiguity_open_px)?;
         let local = local_mean(&image, &ambiguous, w, h, self.cfg.road_window_px)?;
         let typical = local_median(&image, &ambiguous, w, h, self.cfg.recur.window_px);
-        let pixels_restored = restore(&mut image, &alt, &ambiguous, &local, &self.cfg)
-            + restore_recurring(&mut image, &self.samples, &typical, &self.cfg);
+        let pixels_restored = restore(
+            &mut image,
+            &alt,
+            &ambiguous,
+            &local,
+            &self.samples,
+            &self.cfg,
+        ) + restore_recurring(&mut image, &self.samples, &typical, &self.cfg);
         // The road colour the detector sees ghosts by, from the repaired background.
         let local = local_mean(&image, &ambiguous, w, h, self.cfg.road_window_px)?;
         let road_colour: Vec<u8> = local
@@ -502,13 +508,18 @@ fn max_channel_gap(a: &[f32], b: &[f32]) -> f32 {
 
 /// Chooses, where a pixel has two states, the second one when it is clearly closer to
 /// the local road colour (the mean of the unambiguous pixels around). A waiting vehicle
-/// or its shadow is not the colour of the road around it; the road is. Returns the pixels
-/// given their second state.
+/// or its shadow is not the colour of the road around it; the road is. But a main state
+/// brighter than the second one and seen both before and after every sample of it was
+/// there all along: a lane marking that a vehicle darker than it waited on for a while.
+/// It stays. (The other way round, a dark main state seen before and after the road is
+/// what a queue shows: the shadows and dark cars of one vehicle after another.) Returns
+/// the pixels given their second state.
 fn restore(
     image: &mut [u8],
     second: &[u8],
     ambiguous: &[u8],
     local: &[f32],
+    samples: &[Vec<u8>],
     cfg: &BackgroundConfig,
 ) -> usize {
     let margin = cfg.differ_levels as f32 / 2.0;
@@ -523,12 +534,32 @@ fn restore(
         }
         let dist = |v: &[u8]| max_channel_gap(&[v[0] as f32, v[1] as f32, v[2] as f32], r);
         let alt = &second[p * 4..p * 4 + 3];
-        if dist(alt) < dist(&image[p * 3..p * 3 + 3]) - margin {
+        let main = &image[p * 3..p * 3 + 3];
+        if dist(alt) < dist(main) - margin
+            && !(lum(main) > lum(alt) && encloses(samples, p, main, alt, cfg.differ_levels))
+        {
             image[p * 3..p * 3 + 3].copy_from_slice(alt);
             restored += 1;
         }
     }
     restored
+}
+
+/// Whether pixel `p` shows `outer` in samples before the first and after the last sample
+/// in which it shows `inner` (each within `levels`), `inner` being seen at all.
+fn encloses(samples: &[Vec<u8>], p: usize, outer: &[u8], inner: &[u8], levels: u8) -> bool {
+    let shows = |s: &Vec<u8>, c: &[u8]| {
+        let px = &s[p * 3..p * 3 + 3];
+        is_valid(px) && !differs(px, c, levels)
+    };
+    let (Some(first), Some(last)) = (
+        samples.iter().position(|s| shows(s, inner)),
+        samples.iter().rposition(|s| shows(s, inner)),
+    ) else {
+        return false;
+    };
+    samples[..first].iter().any(|s| shows(s, outer))
+        && samples[last + 1..].iter().any(|s| shows(s, outer))
 }
 
 /// Where the background is still far from the typical colour around, looks among all
@@ -885,6 +916,48 @@ mod tests {
         let p = 18 * W + 20;
         assert_eq!(bg.valid_counts[p], 40);
         assert!(bg.foreground_counts[p] >= 30, "{}", bg.foreground_counts[p]);
+    }
+
+    #[test]
+    fn a_marking_a_darker_vehicle_waited_on_for_a_while_stays_a_marking() {
+        let mut rng = SimRng::new(9);
+        let empty = road(&mut rng);
+        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
+        for k in 0..40 {
+            let mut f = empty.clone();
+            // A dark grey car waits on the lane line for 8 samples in the middle.
+            if (20..28).contains(&k) {
+                paint(&mut f, 10, 15, 30, 25, [58, 60, 63]);
+            }
+            b.add_reference_pixels(noisy(&f, &mut rng, 1.0));
+        }
+        let bg = b.build().unwrap();
+        for x in 13..27 {
+            let p = 20 * W + x;
+            let px = &bg.image[p * 3..p * 3 + 3];
+            assert!(!differs(px, &empty[p * 3..p * 3 + 3], 12), "x {x}: {px:?}");
+        }
+    }
+
+    #[test]
+    fn the_road_between_two_dark_vehicles_waiting_in_turn_is_the_background() {
+        let mut rng = SimRng::new(10);
+        let empty = road(&mut rng);
+        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
+        for k in 0..40 {
+            let mut f = empty.clone();
+            // Two black cars wait there in turn; the road shows for 7 samples between.
+            if !(16..23).contains(&k) {
+                paint(&mut f, 10, 5, 30, 13, [30, 31, 33]);
+            }
+            b.add_reference_pixels(noisy(&f, &mut rng, 1.0));
+        }
+        let bg = b.build().unwrap();
+        let wrong = (6..12)
+            .flat_map(|y| (12..28).map(move |x| y * W + x))
+            .filter(|&p| differs(&bg.image[p * 3..p * 3 + 3], &empty[p * 3..p * 3 + 3], 12))
+            .count();
+        assert!(wrong <= 4, "{wrong} of 96 px under the cars are not road");
     }
 
     /// A colour that differs from sample to sample: what traffic driving by shows.
