@@ -4,6 +4,7 @@
 //! - [`background`]: the empty-road background from stabilized samples.
 //! - [`classical`]: the default detector, foreground blobs against that background.
 //! - [`road`]: the road mask that drops what is found off the road.
+//! - [`standing`]: vehicles that stood in the background before they drove off.
 //! - [`bench`]: precision, recall and IoU against a synthetic recording's truth.
 //!
 //! [`detect_video`] runs it all on a video in two decoding passes: stabilization (which
@@ -15,6 +16,7 @@ pub mod classical;
 pub mod export;
 pub mod onnx;
 pub mod road;
+pub mod standing;
 
 use crate::stabilize::{self, Method, Stabilization};
 use crate::video::{FrameSource, VideoError};
@@ -308,6 +310,15 @@ pub fn detect_video(
             });
             result?;
             detections.sort_by_key(|d| d.frame);
+            let cfg = standing::StandingConfig::new(opts.classical.m_per_px);
+            let added = standing::backfill(
+                &mut detections,
+                &|f| registration(f as usize).is_ok_and(|h| h.is_some()),
+                &|d| standing::background_vehicle_share(&background, d, cfg.vehicle_levels),
+                &|d| standing::inside_image(d, w, h, 1.0 / cfg.m_per_px),
+                &cfg,
+            );
+            tracing::info!(boxes = added, "vehicles standing before they drove off");
         }
     }
     decoder
