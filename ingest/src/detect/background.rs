@@ -50,10 +50,12 @@ pub struct RecurConfig {
     pub min_visits: usize,
     /// ...and be within this many levels (any channel) of the typical colour around.
     pub road_levels: f32,
-    /// The value replaced must fill at least this share of the stretch of samples it
-    /// spans (one vehicle's wait, not a marking seen between passing vehicles)...
+    /// The value replaced must have at least this share of its samples in one stretch
+    /// (samples at most one apart: one vehicle's wait, not a marking seen between
+    /// passing vehicles; a vehicle of its colour driving by later is a sample or two)...
     pub one_stretch: f32,
-    /// ...and span at most this share of the samples (not the whole recording).
+    /// ...and that stretch span at most this share of the samples (not the whole
+    /// recording).
     pub max_stretch: f32,
     /// The square over which the typical colour around (medians) is taken, px.
     pub window_px: i32,
@@ -186,7 +188,25 @@ impl BackgroundBuilder {
         let (mut image, alt) = stable_states(&self.samples, w * h, &self.cfg);
         let ambiguous = open_mask(&alt, w, h, self.cfg.ambiguity_open_px)?;
         let local = local_mean(&image, &ambiguous, w, h, self.cfg.road_window_px)?;
-        let typical = local_median(&image, &ambiguous, w, h, self.cfg.recur.window_px);
+        // The typical road colour from where traffic drove (pixels that changed in two
+        // samples or more): trees, roofs, kerbs and grass around a lane never change.
+        let (changed, _) = counts(&self.samples, &image, self.cfg.differ_levels);
+        let not_road: Vec<u8> = ambiguous
+            .iter()
+            .zip(&changed)
+            .map(|(&a, &n)| if a != 0 || n < 2 { 255 } else { 0 })
+            .collect();
+        let window = self.cfg.recur.window_px;
+        let mut typical = local_median(&image, &not_road, w, h, window, 16);
+        // Where no traffic drove near, the unambiguous pixels around.
+        if typical.iter().step_by(3).any(|&v| v < 0.0) {
+            let all = local_median(&image, &ambiguous, w, h, window, 64);
+            for (t, a) in typical.chunks_exact_mut(3).zip(all.chunks_exact(3)) {
+                if t[0] < 0.0 {
+                    t.copy_from_slice(a);
+                }
+            }
+        }
         let pixels_restored = restore(
             &mut image,
             &alt,
@@ -668,11 +688,31 @@ fn recur_range(
         else {
             continue;
         };
-        let (_, n_own, first, last) = clusters[own];
-        let stretch = last - first + 1;
+        // Its longest stretch: members at most one sample apart.
+        let n_own = clusters[own].1;
+        let (mut best, mut best_span) = (0usize, 0usize);
+        let (mut run, mut start, mut prev) = (0usize, 0usize, None::<usize>);
+        for (j, _) in member.iter().enumerate().filter(|&(_, &m)| m == own) {
+            if prev.is_none_or(|q| j > q + 2) {
+                (run, start) = (0, j);
+            }
+            run += 1;
+            prev = Some(j);
+            if run > best {
+                (best, best_span) = (run, j - start + 1);
+            }
+        }
+        // Seen from the first samples to the last ones, it was there all along. Seen
+        // again after its stretch (a vehicle of its colour driving by, or a marking the
+        // shadows of passing vehicles cross), the road must show in one more visit.
+        let (_, _, first, last) = clusters[own];
+        let all_along = first <= 1 && last + 2 >= vals.len();
+        let dense = n_own as f32 >= one_stretch * (last - first + 1) as f32;
+        let need_visits = if dense { min_visits } else { min_visits + 1 };
         if dist(&centre(own), &bg) > tol as f32
-            || (n_own as f32) < one_stretch * stretch as f32
-            || stretch as f32 > max_stretch * vals.len() as f32
+            || all_along
+            || (best as f32) < one_stretch * n_own as f32
+            || best_span as f32 > max_stretch * vals.len() as f32
         {
             continue; // not one stretch of time: what the scene shows between vehicles
         }
@@ -691,7 +731,7 @@ fn recur_range(
             n
         };
         let best = (0..clusters.len())
-            .filter(|&k| k != own && clusters[k].1 >= min_samples && visits(k) >= min_visits)
+            .filter(|&k| k != own && clusters[k].1 >= min_samples && visits(k) >= need_visits)
             .min_by(|&a, &b| dist(&centre(a), r).total_cmp(&dist(&centre(b), r)));
         let Some(best) = best else { continue };
         let c = centre(best);
@@ -706,12 +746,19 @@ fn recur_range(
     restored
 }
 
-/// The typical colour around each pixel of the pixels without a second value: per cell
-/// of `CELL` px the channel medians, then the medians of those over the cells within
-/// about `window` px; -1 where there is none. Medians, not means: the lane markings,
-/// kerbs and stains next to a lane are a minority of any neighbourhood and do not pull
-/// the road's colour towards theirs.
-fn local_median(image: &[u8], has_alt: &[u8], w: usize, h: usize, window: i32) -> Vec<f32> {
+/// The typical colour around each pixel of the pixels not `excluded`: per cell of `CELL`
+/// px the channel medians (of `min_px` pixels or more), then the medians of those over
+/// the cells within about `window` px; -1 where there is none. Medians, not means: the
+/// lane markings, kerbs and stains next to a lane are a minority of any neighbourhood
+/// and do not pull the road's colour towards theirs.
+fn local_median(
+    image: &[u8],
+    excluded: &[u8],
+    w: usize,
+    h: usize,
+    window: i32,
+    min_px: usize,
+) -> Vec<f32> {
     const CELL: usize = 16;
     let (cw, ch) = (w.div_ceil(CELL), h.div_ceil(CELL));
     let mut cells: Vec<Option<[u8; 3]>> = vec![None; cw * ch];
@@ -724,12 +771,12 @@ fn local_median(image: &[u8], has_alt: &[u8], w: usize, h: usize, window: i32) -
                 for x in cx * CELL..((cx + 1) * CELL).min(w) {
                     let p = y * w + x;
                     let px = &image[p * 3..p * 3 + 3];
-                    if has_alt[p] == 0 && is_valid(px) {
+                    if excluded[p] == 0 && is_valid(px) {
                         vals.push([px[0], px[1], px[2]]);
                     }
                 }
             }
-            if vals.len() * 4 >= CELL * CELL {
+            if vals.len() >= min_px {
                 cells[cy * cw + cx] = Some(channel_median(&vals, &mut chan));
             }
         }
@@ -958,6 +1005,55 @@ mod tests {
             .filter(|&p| differs(&bg.image[p * 3..p * 3 + 3], &empty[p * 3..p * 3 + 3], 12))
             .count();
         assert!(wrong <= 4, "{wrong} of 96 px under the cars are not road");
+    }
+
+    #[test]
+    fn the_typical_road_colour_comes_from_where_traffic_drove() {
+        let mut rng = SimRng::new(11);
+        let mut empty = road(&mut rng);
+        // Grass over most of the picture (never changes); the road below it.
+        paint(&mut empty, 0, 0, W, 26, [60, 140, 70]);
+        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
+        for k in 0..30 {
+            let mut f = empty.clone();
+            let x = (k * 7) % (W - 10);
+            paint(&mut f, x, 29, x + 10, 35, passing(k));
+            b.add_reference_pixels(noisy(&f, &mut rng, 1.0));
+        }
+        let bg = b.build().unwrap();
+        let p = (32 * W + 30) * 3;
+        let t = &bg.road_typical[p..p + 3];
+        assert!(!differs(t, &[88, 88, 88], 10), "typical road colour {t:?}");
+    }
+
+    #[test]
+    fn a_waiting_vehicle_is_replaced_though_one_of_its_colour_drives_by_later() {
+        // `restore_recurring` alone: a white van waits (samples 0..20), the road shows
+        // between the vehicles of the queue moving up, and a white car drives by once.
+        let mut rng = SimRng::new(12);
+        let empty = road(&mut rng);
+        let typical = vec![88f32; W * H * 3];
+        let cfg = BackgroundConfig::default();
+        let van = [236, 238, 240];
+        let samples: Vec<Vec<u8>> = (0..40)
+            .map(|k| {
+                let mut f = empty.clone();
+                match k {
+                    0..20 | 33 => paint(&mut f, 10, 5, 30, 13, van),
+                    _ if k % 3 != 0 => paint(&mut f, 10, 5, 30, 13, passing(k)),
+                    _ => {}
+                }
+                noisy(&f, &mut rng, 1.0)
+            })
+            .collect();
+        let mut image = empty.clone();
+        paint(&mut image, 10, 5, 30, 13, van);
+        restore_recurring(&mut image, &samples, &typical, &cfg);
+        let wrong = (5..13)
+            .flat_map(|y| (10..30).map(move |x| y * W + x))
+            .filter(|&p| differs(&image[p * 3..p * 3 + 3], &empty[p * 3..p * 3 + 3], 12))
+            .count();
+        assert!(wrong <= 8, "{wrong} of 160 px under the van are not road");
     }
 
     /// A colour that differs from sample to sample: what traffic driving by shows.
