@@ -24,6 +24,10 @@ pub struct TrackingConfig {
     pub min_travel_m: f64,
     /// A gap shorter than this is never a vehicle leaving and another taking its place, s.
     pub min_replaced_gap_s: f64,
+    /// A gap is impossible when the sighting after it lies more than this far behind the
+    /// one before, against the direction the vehicle was moving, m (vehicles do not back
+    /// up through an intersection; the track took the next vehicle of a queue).
+    pub max_backward_m: f64,
 }
 
 impl Default for TrackingConfig {
@@ -36,6 +40,7 @@ impl Default for TrackingConfig {
             min_seen_share: 0.4,
             min_travel_m: 5.0,
             min_replaced_gap_s: 1.0,
+            max_backward_m: 4.0,
         }
     }
 }
@@ -142,7 +147,8 @@ pub fn track_detections(
 }
 
 /// The finished tracks as runs of (frame, observation), each cut where it went through a
-/// gap that cannot have happened: a track unseen between two sightings near one place
+/// gap that cannot have happened: one after which the vehicle would have backed up
+/// (`went_backward`), or a track unseen between two sightings near one place
 /// (a vehicle standing, which the detector lost) while another track's detection came
 /// within `gap_clearance_m` of that place — two vehicles cannot stand on one spot, so
 /// the first had left and the sighting after the gap is another vehicle (the next one in
@@ -204,7 +210,10 @@ fn split_impossible_gaps(
                         owner[g as usize][m].is_some_and(|w| w != k) && near(o, &before)
                     })
                 });
-            if taken_by_another {
+            let ahead: Vec<(u32, Option<TrackObservation>)> = frames[j..].to_vec();
+            let backward = went_backward(&piece, &before, &after, fps, cfg)
+                || went_backward(&reversed(&ahead), &after, &before, fps, cfg);
+            if taken_by_another || backward {
                 out.push(std::mem::take(&mut piece));
             } else {
                 piece.extend_from_slice(&frames[i..j]);
@@ -215,6 +224,47 @@ fn split_impossible_gaps(
     }
     out.retain(|p| !p.is_empty());
     out
+}
+
+/// `run` backwards in time (frames counted down from its last one), so that the motion
+/// after a gap reads as the motion before it of a vehicle driving the other way.
+fn reversed(run: &[(u32, Option<TrackObservation>)]) -> Vec<(u32, Option<TrackObservation>)> {
+    let last = run.last().map_or(0, |r| r.0);
+    run.iter().rev().map(|&(f, o)| (last - f, o)).collect()
+}
+
+/// Whether `after` (the sighting after a gap) lies more than `max_backward_m` behind
+/// `before` (the last one of `piece`) against the direction the vehicle was moving: its
+/// displacement over the last 3 s before the gap (1 s at least), when that was 1 m or
+/// more.
+fn went_backward(
+    piece: &[(u32, Option<TrackObservation>)],
+    before: &TrackObservation,
+    after: &TrackObservation,
+    fps: f64,
+    cfg: &TrackingConfig,
+) -> bool {
+    let Some(&(last_f, _)) = piece.iter().rev().find(|(_, o)| o.is_some()) else {
+        return false;
+    };
+    // The earliest sighting of the last 3 s, at least 1 s before the gap.
+    let earlier = piece
+        .iter()
+        .filter_map(|&(f, o)| o.map(|o| (f, o)))
+        .find(|&(f, _)| (last_f - f) as f64 <= 3.0 * fps);
+    let Some((f_e, e)) = earlier else {
+        return false;
+    };
+    if ((last_f - f_e) as f64) < fps {
+        return false;
+    }
+    let dir = Vec2::new(before.x_m - e.x_m, before.y_m - e.y_m);
+    let moved = dir.norm();
+    if moved < 1.0 {
+        return false;
+    }
+    let jump = Vec2::new(after.x_m - before.x_m, after.y_m - before.y_m);
+    jump.dot(&dir) / moved < -cfg.max_backward_m
 }
 
 #[cfg(test)]
@@ -276,6 +326,63 @@ mod tests {
             push(4, xd, 1.75, std::f64::consts::PI, vd);
         }
         rows
+    }
+
+    #[test]
+    fn a_track_that_would_back_up_across_a_gap_is_cut() {
+        let obs = |x: f64| TrackObservation {
+            x_m: x,
+            y_m: 0.0,
+            length_m: 4.6,
+            width_m: 1.8,
+            class: VehicleClass::Car,
+            score: 0.8,
+            whole: true,
+            axis_rad: Some(0.0),
+        };
+        let fps = 25.0;
+        let cfg = TrackingConfig::default();
+        // East at 1 m/s for 4 s, unseen for 2 s, then seen again at `x_after` and on
+        // east from there.
+        let run = |x_after: f64, end: u32| -> usize {
+            let mut per_frame = vec![Vec::new(); 250];
+            let mut frames = Vec::new();
+            for f in 0..end {
+                let x = match f {
+                    0..100 => Some(f as f64 / fps),
+                    100..150 => None,
+                    _ => Some(x_after + (f - 150) as f64 / fps),
+                };
+                frames.push((f, x.map(|_| 0)));
+                if let Some(x) = x {
+                    per_frame[f as usize].push(obs(x));
+                }
+            }
+            let ft = FinishedTrack { id: 1, frames };
+            split_impossible_gaps(&[ft.clone()], &per_frame, fps, &cfg).len()
+        };
+        assert_eq!(run(6.0, 250), 1, "on ahead: one vehicle");
+        assert_eq!(
+            run(-6.0, 250),
+            2,
+            "10 m behind where it was: the next vehicle"
+        );
+        // Seen once after the gap: the motion before it tells the direction.
+        assert_eq!(run(-6.0, 151), 2);
+        assert_eq!(run(6.0, 151), 1);
+        // Seen only once before the gap: the motion after it tells the direction.
+        let mut per_frame = vec![Vec::new(); 200];
+        let mut frames = vec![(0u32, Some(0))];
+        per_frame[0].push(obs(-10.0));
+        for f in 1..200u32 {
+            let seen = f >= 50;
+            frames.push((f, seen.then_some(0)));
+            if seen {
+                per_frame[f as usize].push(obs(5.0 - (f - 50) as f64 / fps));
+            }
+        }
+        let ft = FinishedTrack { id: 2, frames };
+        assert_eq!(split_impossible_gaps(&[ft], &per_frame, fps, &cfg).len(), 2);
     }
 
     #[test]
