@@ -913,6 +913,18 @@ mod tests {
         }
     }
 
+    /// Pixels of the rectangle `xs` × `ys` where `image` is not `empty` (12 levels).
+    fn wrong_in(
+        image: &[u8],
+        empty: &[u8],
+        xs: std::ops::Range<usize>,
+        ys: std::ops::Range<usize>,
+    ) -> usize {
+        ys.flat_map(|y| xs.clone().map(move |x| y * W + x))
+            .filter(|&p| differs(&image[p * 3..p * 3 + 3], &empty[p * 3..p * 3 + 3], 12))
+            .count()
+    }
+
     fn noisy(img: &[u8], rng: &mut SimRng, gain: f64) -> Vec<u8> {
         img.iter()
             .map(|&v| match v {
@@ -1000,10 +1012,7 @@ mod tests {
             b.add_reference_pixels(noisy(&f, &mut rng, 1.0));
         }
         let bg = b.build().unwrap();
-        let wrong = (6..12)
-            .flat_map(|y| (12..28).map(move |x| y * W + x))
-            .filter(|&p| differs(&bg.image[p * 3..p * 3 + 3], &empty[p * 3..p * 3 + 3], 12))
-            .count();
+        let wrong = wrong_in(&bg.image, &empty, 12..28, 6..12);
         assert!(wrong <= 4, "{wrong} of 96 px under the cars are not road");
     }
 
@@ -1049,10 +1058,7 @@ mod tests {
         let mut image = empty.clone();
         paint(&mut image, 10, 5, 30, 13, van);
         restore_recurring(&mut image, &samples, &typical, &cfg);
-        let wrong = (5..13)
-            .flat_map(|y| (10..30).map(move |x| y * W + x))
-            .filter(|&p| differs(&image[p * 3..p * 3 + 3], &empty[p * 3..p * 3 + 3], 12))
-            .count();
+        let wrong = wrong_in(&image, &empty, 10..30, 5..13);
         assert!(wrong <= 8, "{wrong} of 160 px under the van are not road");
     }
 
@@ -1083,10 +1089,7 @@ mod tests {
             b.add_reference_pixels(noisy(&f, &mut rng, 1.0));
         }
         let bg = b.build().unwrap();
-        let wrong = (5..13)
-            .flat_map(|y| (10..30).map(move |x| y * W + x))
-            .filter(|&p| differs(&bg.image[p * 3..p * 3 + 3], &empty[p * 3..p * 3 + 3], 12))
-            .count();
+        let wrong = wrong_in(&bg.image, &empty, 10..30, 5..13);
         assert!(wrong <= 8, "{wrong} of 160 px under the queue are not road");
     }
 
