@@ -210,9 +210,14 @@ fn split_impossible_gaps(
                         owner[g as usize][m].is_some_and(|w| w != k) && near(o, &before)
                     })
                 });
-            let ahead: Vec<(u32, Option<TrackObservation>)> = frames[j..].to_vec();
+            // The motion after the gap: its first 3 s, read backwards.
+            let f_after = frames[j].0;
+            let ahead_end = frames[j..]
+                .iter()
+                .position(|&(f, _)| (f - f_after) as f64 > 3.0 * fps)
+                .map_or(frames.len(), |k| j + k);
             let backward = went_backward(&piece, &before, &after, fps, cfg)
-                || went_backward(&reversed(&ahead), &after, &before, fps, cfg);
+                || went_backward(&reversed(&frames[j..ahead_end]), &after, &before, fps, cfg);
             if taken_by_another || backward {
                 out.push(std::mem::take(&mut piece));
             } else {
