@@ -28,6 +28,12 @@ pub struct TrackingConfig {
     /// one before, against the direction the vehicle was moving, m (vehicles do not back
     /// up through an intersection; the track took the next vehicle of a queue).
     pub max_backward_m: f64,
+    /// A track within this distance of one seen more often, on `duplicate_share` of its
+    /// frames or more, is that vehicle again and is dropped, m.
+    pub duplicate_m: f64,
+    pub duplicate_share: f64,
+    /// Tracks that learn which way each lane drives travel at least this far, m.
+    pub flow_min_travel_m: f64,
 }
 
 impl Default for TrackingConfig {
@@ -41,6 +47,9 @@ impl Default for TrackingConfig {
             min_travel_m: 5.0,
             min_replaced_gap_s: 1.0,
             max_backward_m: 4.0,
+            duplicate_m: 2.5,
+            duplicate_share: 0.6,
+            flow_min_travel_m: 20.0,
         }
     }
 }
@@ -120,6 +129,12 @@ pub fn track_detections(
     for (n, frames) in pieces.iter().enumerate() {
         if let Some((_, points)) = smooth_track(TrackId(n as i64), frames, fps, &cfg.smoother, None)
         {
+            // Only vehicles that drove a good way teach it (not a box cut from a queue
+            // that pulls away, whose centre jumps back and forth).
+            let (a, b) = (&points[0], &points[points.len() - 1]);
+            if (b.x_m - a.x_m).hypot(b.y_m - a.y_m) < cfg.flow_min_travel_m {
+                continue;
+            }
             for p in points
                 .iter()
                 .filter(|p| !p.interpolated && p.vx_mps.hypot(p.vy_mps) >= 3.0)
@@ -128,22 +143,94 @@ pub fn track_detections(
             }
         }
     }
-    let mut out = Tracked::default();
+    let mut smoothed: Vec<SmoothedTrack> = Vec::new();
     for (n, frames) in pieces.into_iter().enumerate() {
-        // Ids are renumbered from 1 in the order the tracks were born.
-        let id = TrackId(n as i64 + 1);
-        if let Some((track, points)) = smooth_track(id, &frames, fps, &cfg.smoother, Some(&flow)) {
+        if let Some((track, points)) =
+            smooth_track(TrackId(n as i64), &frames, fps, &cfg.smoother, Some(&flow))
+        {
             let measured: std::collections::HashMap<u32, [f64; 2]> = frames
                 .iter()
                 .filter_map(|(f, o)| o.map(|o| (*f, [o.x_m, o.y_m])))
                 .collect();
-            out.raw
-                .extend(points.iter().map(|p| measured.get(&p.frame).copied()));
-            out.tracks.push(track);
-            out.points.extend(points);
+            let raw = points
+                .iter()
+                .map(|p| measured.get(&p.frame).copied())
+                .collect();
+            smoothed.push(SmoothedTrack { track, points, raw });
         }
     }
+    let mut out = Tracked::default();
+    for (n, mut t) in drop_duplicates(smoothed, cfg).into_iter().enumerate() {
+        // Ids are renumbered from 1 in the order the tracks were born.
+        let id = TrackId(n as i64 + 1);
+        t.track.track_id = id;
+        for p in &mut t.points {
+            p.track_id = id;
+        }
+        out.tracks.push(t.track);
+        out.points.extend(t.points);
+        out.raw.extend(t.raw);
+    }
     out
+}
+
+/// A smoothed track with its points and, per point, the measured centre (world m).
+struct SmoothedTrack {
+    track: Track,
+    points: Vec<TrackPoint>,
+    raw: Vec<Option<[f64; 2]>>,
+}
+
+impl SmoothedTrack {
+    fn seen(&self) -> usize {
+        self.raw.iter().filter(|r| r.is_some()).count()
+    }
+    /// Its point in `frame`, if it spans that frame.
+    fn at(&self, frame: u32) -> Option<&TrackPoint> {
+        let first = self.points.first()?.frame;
+        let p = self.points.get(frame.checked_sub(first)? as usize)?;
+        (p.frame == frame).then_some(p)
+    }
+}
+
+/// The tracks without those that follow another one: a track within `duplicate_m` of a
+/// track seen more often on `duplicate_share` of its frames or more is the same vehicle
+/// seen twice (a part of it boxed on its own, a box cut from a merged one); two vehicles
+/// cannot drive that close for that long. The order of the tracks is kept.
+fn drop_duplicates(tracks: Vec<SmoothedTrack>, cfg: &TrackingConfig) -> Vec<SmoothedTrack> {
+    let seen: Vec<usize> = tracks.iter().map(SmoothedTrack::seen).collect();
+    // The most seen first: each track is checked against those kept before it.
+    let mut order: Vec<usize> = (0..tracks.len()).collect();
+    order.sort_by_key(|&k| (std::cmp::Reverse(seen[k]), k));
+    let r2 = cfg.duplicate_m.powi(2);
+    let mut kept: Vec<usize> = Vec::new();
+    for &g in &order {
+        let pts = &tracks[g].points;
+        let follows = kept.iter().any(|&t| {
+            let close = pts
+                .iter()
+                .filter(|p| {
+                    tracks[t]
+                        .at(p.frame)
+                        .is_some_and(|q| (p.x_m - q.x_m).powi(2) + (p.y_m - q.y_m).powi(2) <= r2)
+                })
+                .count();
+            close as f64 >= cfg.duplicate_share * pts.len() as f64
+        });
+        if !follows {
+            kept.push(g);
+        }
+    }
+    kept.sort_unstable();
+    let mut keep = vec![false; tracks.len()];
+    for k in kept {
+        keep[k] = true;
+    }
+    tracks
+        .into_iter()
+        .zip(keep)
+        .filter_map(|(t, k)| k.then_some(t))
+        .collect()
 }
 
 /// The finished tracks as runs of (frame, observation), each cut where it went through a
@@ -281,6 +368,23 @@ mod tests {
     use crate::types::VehicleClass;
 
     const FPS: f64 = 30.0;
+
+    /// A confident box along x, 1.8 m wide, in frame `f` at (x, y) m.
+    fn det_at(world: &WorldFromRef, f: u32, x_m: f64, y_m: f64, length_m: f64) -> Detection {
+        let p = world.ref_from_world(Vec2::new(x_m, y_m));
+        Detection {
+            frame: f,
+            x_ref_px: p.x,
+            y_ref_px: p.y,
+            axis_ref_rad: 0.0,
+            length_px: length_m / world.m_per_px,
+            width_px: 1.8 / world.m_per_px,
+            score: 0.9,
+            class: VehicleClass::Car,
+            truncated: false,
+            axis_aligned: false,
+        }
+    }
 
     /// A drives east, waits 20 s before the stop line and drives on; B drives north
     /// through the junction while A waits; C waits the whole time (parked in its lane),
@@ -422,21 +526,7 @@ mod tests {
             m_per_px: 0.1,
             center_ref_px: Vec2::new(960.0, 540.0),
         };
-        let det = |f: u32, x_m: f64, y_m: f64| {
-            let p = world.ref_from_world(Vec2::new(x_m, y_m));
-            Detection {
-                frame: f,
-                x_ref_px: p.x,
-                y_ref_px: p.y,
-                axis_ref_rad: 0.0,
-                length_px: 45.0,
-                width_px: 18.0,
-                score: 0.9,
-                class: VehicleClass::Car,
-                truncated: false,
-                axis_aligned: false,
-            }
-        };
+        let det = |f: u32, x_m: f64, y_m: f64| det_at(&world, f, x_m, y_m, 4.5);
         let mut dets = Vec::new();
         for f in 0..(35.0 * FPS) as u32 {
             let t = f as f64 / FPS;
@@ -470,5 +560,35 @@ mod tests {
                 .any(|p| p.interpolated && (p.x_m + 15.0).abs() < 0.5)
         );
         assert!(pts.iter().all(|p| (p.y_m + 1.75).abs() < 0.5));
+    }
+
+    #[test]
+    fn a_part_of_a_vehicle_boxed_on_its_own_is_no_second_vehicle() {
+        let world = WorldFromRef {
+            m_per_px: 0.1,
+            center_ref_px: Vec2::new(960.0, 540.0),
+        };
+        let det = |f: u32, x_m: f64, y_m: f64, length_m: f64| det_at(&world, f, x_m, y_m, length_m);
+        // A and B drive east side by side in two lanes 3.5 m apart; from 2 s to 8 s the
+        // front of A is boxed on its own as well, 1.6 m ahead of its centre.
+        let mut dets = Vec::new();
+        for f in 0..300u32 {
+            let x = -40.0 + 8.0 * f as f64 / FPS;
+            dets.push(det(f, x, -1.75, 4.6));
+            dets.push(det(f, x + 0.5, 1.75, 4.6));
+            if (60..240).contains(&f) {
+                dets.push(det(f, x + 1.6, -1.75, 1.4));
+            }
+        }
+        let tracked = track_detections(&dets, &world, FPS, 300, &TrackingConfig::default());
+        assert_eq!(tracked.tracks.len(), 2, "{:?}", tracked.tracks);
+        let ids: Vec<i64> = tracked.tracks.iter().map(|t| t.track_id.0).collect();
+        assert_eq!(ids, vec![1, 2], "renumbered");
+        let no_dedup = TrackingConfig {
+            duplicate_share: 2.0,
+            ..TrackingConfig::default()
+        };
+        let tracked = track_detections(&dets, &world, FPS, 300, &no_dedup);
+        assert_eq!(tracked.tracks.len(), 3, "the part has a track of its own");
     }
 }

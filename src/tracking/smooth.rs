@@ -294,23 +294,30 @@ fn headings(
             continue;
         }
         let j = (i..n).find(|&j| dir[j].is_some()).unwrap_or(n);
-        let held = if i > 0 {
-            Some(out[i - 1])
-        } else {
-            dir.get(j).copied().flatten()
-        };
         let mid = pos[(i + j) / 2];
         let axis = mean_axis(axes[i..j].iter().flatten().copied());
+        // The lane's direction, where the traffic there tells it.
+        let lane = axis.and_then(|a| flow.and_then(|f| f.along(mid.x, mid.y, a)));
+        // Where the track stands from its start, the way it drives off tells its heading
+        // only when it drives on for a while: a box cut from a queue that pulls away
+        // jumps back and forth.
+        let drives_off = j < n && {
+            let k = (j + (2.0 * fps).round() as usize).min(n - 1);
+            (pos[k] - pos[j]).norm() >= 3.0
+        };
+        // A vehicle standing with nothing else to tell its heading waits in a queue,
+        // facing the junction (the world origin).
+        let to_centre = (-mid.y).atan2(-mid.x);
+        let held = if i > 0 {
+            Some(out[i - 1])
+        } else if drives_off {
+            dir[j]
+        } else {
+            lane.or(Some(to_centre))
+        };
         let h = match (axis, held) {
             (Some(a), Some(r)) => orient_towards(a, r),
-            (Some(a), None) => {
-                let drift = pos[n - 1] - pos[0];
-                if drift.norm() >= 1.0 {
-                    orient_towards(a, drift.y.atan2(drift.x))
-                } else {
-                    flow.and_then(|f| f.along(mid.x, mid.y, a)).unwrap_or(a)
-                }
-            }
+            (Some(a), None) => a,
             (None, Some(r)) => r,
             (None, None) => {
                 let s = pos[n - 1] - pos[0];
@@ -419,5 +426,36 @@ mod tests {
         for p in &pts {
             assert!(p.heading_rad.abs() < 0.1, "{p:?}");
         }
+    }
+
+    /// A vehicle standing from the start, its axis along x, that ends with `tail` (a
+    /// drive at 3 m/s: +1 east, -1 west) of `tail_frames` frames.
+    fn stands_then(x0: f64, tail: f64, tail_frames: u32) -> Vec<(u32, Option<TrackObservation>)> {
+        let mut x = x0;
+        (0..300 + tail_frames)
+            .map(|f| {
+                if f >= 300 {
+                    x += tail * 3.0 / 10.0;
+                }
+                (f, Some(ob(x, 0.0, 4.5)))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_vehicle_standing_from_the_start_faces_the_way_it_drives_off_or_else_the_centre() {
+        let fps = 10.0;
+        let cfg = SmoothConfig::default();
+        let heading_at_start = |frames: &[(u32, Option<TrackObservation>)]| {
+            smooth_track(TrackId(1), frames, fps, &cfg, None).unwrap().1[0].heading_rad
+        };
+        // 30 m east of the centre: it drives off west for 5 s, then east for 5 s.
+        assert!((heading_at_start(&stands_then(30.0, -1.0, 50)).abs() - PI).abs() < 0.1);
+        assert!(heading_at_start(&stands_then(30.0, 1.0, 50)).abs() < 0.1);
+        // It never drives, or only lurches for half a second (a box cut from the queue
+        // pulling away): it waits facing the junction, wherever it stands.
+        assert!((heading_at_start(&stands_then(30.0, 1.0, 0)).abs() - PI).abs() < 0.1);
+        assert!((heading_at_start(&stands_then(30.0, 1.0, 5)).abs() - PI).abs() < 0.1);
+        assert!(heading_at_start(&stands_then(-30.0, -1.0, 5)).abs() < 0.1);
     }
 }

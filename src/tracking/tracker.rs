@@ -22,6 +22,11 @@ pub struct TrackerConfig {
     pub gate: f64,
     /// Hits in a row that confirm a tentative track.
     pub confirm_hits: u32,
+    /// Unclaimed detections at or above this score start tentative tracks.
+    pub birth_score: f32,
+    /// Hits in a row that confirm a track born from a weak detection (below
+    /// `high_score`): what stands weakly seen for long is a vehicle, a flicker is not.
+    pub weak_confirm_hits: u32,
     /// A lost moving track is removed after this long unseen, s.
     pub max_lost_s: f64,
     /// A lost track that was standing (slower than `standing_mps`) is kept this long, s.
@@ -46,6 +51,8 @@ impl Default for TrackerConfig {
             low_score: 0.1,
             gate: 13.8,
             confirm_hits: 3,
+            birth_score: 0.25,
+            weak_confirm_hits: 20,
             max_lost_s: 1.5,
             max_lost_standing_s: 90.0,
             standing_mps: 0.5,
@@ -82,6 +89,8 @@ pub struct Track {
     pub state: TrackState,
     pub belief: Gaussian,
     hits: u32,
+    /// Born from a weak detection: it needs `weak_confirm_hits` to be confirmed.
+    weak_birth: bool,
     last_seen_t: f64,
     /// Lost while standing: held where it stood, its belief frozen (a waiting vehicle
     /// does not drift, and a belief left to grow for 30 s would take any detection).
@@ -186,6 +195,14 @@ impl Tracker {
         let tentative: Vec<usize> = (0..self.tracks.len())
             .filter(|&k| self.tracks[k].state == TrackState::Tentative)
             .collect();
+        // Weak detections nobody took may start tracks too (a vehicle that stood in the
+        // background from the start is found only weakly until it drives off).
+        let mut rest = rest;
+        rest.extend(
+            low.iter()
+                .copied()
+                .filter(|&i| taken[i].is_none() && obs[i].score >= self.cfg.birth_score),
+        );
         let unclaimed = self.associate(
             &tentative,
             &rest,
@@ -234,6 +251,7 @@ impl Tracker {
                 state: TrackState::Tentative,
                 belief: model.start(Vector2::new(o.x_m, o.y_m), self.cfg.birth_speed_sd),
                 hits: 1,
+                weak_birth: o.score < self.cfg.high_score,
                 last_seen_t: t_s,
                 parked: false,
                 lengths: o.length_m.into_iter().collect(),
@@ -298,8 +316,13 @@ impl Tracker {
                 tr.lengths.push(l);
             }
             tr.history.push((frame, Some(i)));
+            let needed = if tr.weak_birth {
+                self.cfg.weak_confirm_hits
+            } else {
+                self.cfg.confirm_hits
+            };
             tr.state = match tr.state {
-                TrackState::Tentative if tr.hits < self.cfg.confirm_hits => TrackState::Tentative,
+                TrackState::Tentative if tr.hits < needed => TrackState::Tentative,
                 _ => TrackState::Confirmed,
             };
             matched_track[k] = true;
@@ -464,5 +487,33 @@ mod tests {
         let tracks = run(&frames);
         assert_eq!(tracks.len(), 1);
         assert!(tracks[0].frames.iter().all(|(_, m)| m.is_some()));
+    }
+
+    #[test]
+    fn a_vehicle_seen_only_weakly_for_long_gets_a_track_and_a_weak_flicker_does_not() {
+        let weak = |x: f64, y: f64| Observation {
+            score: 0.3,
+            ..ob(x, y)
+        };
+        // A vehicle standing from the start, weakly seen (it was in the background), that
+        // drives off after 10 s; a weak false alarm somewhere else, 10 frames running.
+        let frames: Vec<Vec<Observation>> = (0..450)
+            .map(|f| {
+                let t = f as f64 / FPS;
+                let x = if t < 10.0 {
+                    0.0
+                } else {
+                    3.0 * (t - 10.0).powi(2)
+                };
+                let mut v = vec![if t < 10.0 { weak(x, 0.0) } else { ob(x, 0.0) }];
+                if (100..110).contains(&f) {
+                    v.push(weak(30.0, 30.0));
+                }
+                v
+            })
+            .collect();
+        let tracks = run(&frames);
+        assert_eq!(tracks.len(), 1);
+        assert_eq!(tracks[0].frames.len(), 450);
     }
 }
