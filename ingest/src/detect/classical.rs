@@ -35,6 +35,10 @@ pub struct ClassicalConfig {
     pub ghost_levels: f32,
     /// Blobs smaller than this are noise, m².
     pub min_area_m2: f64,
+    /// Whole boxes narrower than this are no vehicle of ours (a strip of a car under a
+    /// tree, an edge of a shadow; motorcycles, about 0.8 m wide, need a trained
+    /// detector), m.
+    pub min_width_m: f64,
     /// A blob narrower than a truck and longer than this is split at its necks, m.
     pub split_length_m: f64,
     /// Pieces in line with a gap under this are one vehicle, m.
@@ -51,6 +55,7 @@ impl ClassicalConfig {
             edge_spread_px: 1.2,
             ghost_levels: 12.0,
             min_area_m2: 1.2,
+            min_width_m: 1.2,
             split_length_m: 6.6,
             join_gap_m: 1.0,
         }
@@ -338,6 +343,8 @@ impl ClassicalDetector {
                 }
             }
         }
+        let min_width_px = self.cfg.min_width_m / self.cfg.m_per_px;
+        out.retain(|d| d.truncated || d.width_px >= min_width_px);
         Ok(out)
     }
 
@@ -804,6 +811,9 @@ mod tests {
         );
         assert!(b.axis_ref_rad.abs() < 1e-6 && !b.truncated);
         assert_eq!(b.class, VehicleClass::Car);
+        // A strip 0.9 m wide (a car's edge showing beside a tree) is no vehicle.
+        let strip = mask(&[(50, 40, l.round() as i32, (9.0 + 2.0 * e).round() as i32)]);
+        assert!(d.boxes(0, &strip, &all_valid()).unwrap().is_empty());
     }
 
     #[test]
