@@ -108,8 +108,14 @@ impl CvModel {
     /// The belief after measuring position `z` (Joseph form, for a covariance that stays
     /// symmetric and positive).
     pub fn update(&self, g: &Gaussian, z: Vector2<f64>) -> Gaussian {
+        self.update_sd(g, z, self.meas_sd_m)
+    }
+
+    /// [`Self::update`] with a measurement of its own standard deviation, m.
+    fn update_sd(&self, g: &Gaussian, z: Vector2<f64>, sd_m: f64) -> Gaussian {
         let h = observation();
-        let s = h * g.p * h.transpose() + self.r();
+        let r = Matrix2::identity() * sd_m.powi(2);
+        let s = h * g.p * h.transpose() + r;
         let Some(si) = s.try_inverse() else {
             return *g;
         };
@@ -117,7 +123,7 @@ impl CvModel {
         let i_kh = Matrix4::identity() - k * h;
         Gaussian {
             x: g.x + k * (z - h * g.x),
-            p: i_kh * g.p * i_kh.transpose() + k * self.r() * k.transpose(),
+            p: i_kh * g.p * i_kh.transpose() + k * r * k.transpose(),
         }
     }
 
@@ -130,6 +136,19 @@ impl CvModel {
         z: &[Option<Vector2<f64>>],
         speed_sd_mps: f64,
     ) -> Vec<Gaussian> {
+        let z: Vec<Option<(Vector2<f64>, f64)>> =
+            z.iter().map(|m| m.map(|m| (m, self.meas_sd_m))).collect();
+        self.filter_smooth_sd(t, &z, speed_sd_mps)
+    }
+
+    /// [`Self::filter_smooth`] with measurements of their own standard deviation (m): a
+    /// less certain one pulls the track less.
+    pub fn filter_smooth_sd(
+        &self,
+        t: &[f64],
+        z: &[Option<(Vector2<f64>, f64)>],
+        speed_sd_mps: f64,
+    ) -> Vec<Gaussian> {
         assert_eq!(t.len(), z.len());
         let Some(first) = z.iter().position(|m| m.is_some()) else {
             return Vec::new();
@@ -137,7 +156,7 @@ impl CvModel {
         let n = t.len();
         let mut filtered: Vec<Gaussian> = Vec::with_capacity(n);
         let mut predicted: Vec<Gaussian> = Vec::with_capacity(n);
-        let start = self.start(z[first].expect("a measurement"), speed_sd_mps);
+        let start = self.start(z[first].expect("a measurement").0, speed_sd_mps);
         for i in 0..n {
             let prior = if i == 0 {
                 start
@@ -146,7 +165,7 @@ impl CvModel {
             };
             predicted.push(prior);
             let post = match (i >= first, z[i]) {
-                (true, Some(m)) => self.update(&prior, m),
+                (true, Some((m, sd))) => self.update_sd(&prior, m, sd),
                 _ => prior,
             };
             filtered.push(post);

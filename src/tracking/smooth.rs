@@ -23,6 +23,10 @@ pub struct SmoothConfig {
     pub heading_min_mps: f64,
     /// Acceleration is the slope of the smoothed velocity over ±this long, s.
     pub accel_half_window_s: f64,
+    /// A whole box whose length differs from the track's counts with this much more
+    /// measurement uncertainty per metre of difference, m/m (its centre may be off by
+    /// half the difference; weighted more than that, such boxes barely pull the track).
+    pub misfit_sd_per_m: f64,
 }
 
 impl Default for SmoothConfig {
@@ -34,6 +38,7 @@ impl Default for SmoothConfig {
             },
             heading_min_mps: 1.5,
             accel_half_window_s: 0.4,
+            misfit_sd_per_m: 2.0,
         }
     }
 }
@@ -94,11 +99,24 @@ pub fn smooth_track(
         .collect();
     let all: Vec<u32> = (first..=last).collect();
     let t: Vec<f64> = all.iter().map(|&f| f as f64 / fps).collect();
-    let z: Vec<Option<Vector2<f64>>> = all
+    let (length_m, width_m) = robust_size(&seen);
+    // A whole box shorter or longer than the vehicle is a part of it or it merged with
+    // another: its centre may be off by up to half the difference, and counts as less
+    // certain the more it differs.
+    let z: Vec<Option<(Vector2<f64>, f64)>> = all
         .iter()
-        .map(|f| by_frame.get(f).map(|o| Vector2::new(o.x_m, o.y_m)))
+        .map(|f| {
+            by_frame.get(f).map(|o| {
+                let off = if o.whole {
+                    cfg.misfit_sd_per_m * (o.length_m - length_m).abs()
+                } else {
+                    0.0
+                };
+                (Vector2::new(o.x_m, o.y_m), cfg.model.meas_sd_m.hypot(off))
+            })
+        })
         .collect();
-    let states = cfg.model.filter_smooth(&t, &z, 15.0);
+    let states = cfg.model.filter_smooth_sd(&t, &z, 15.0);
 
     let n = all.len();
     let half = ((cfg.accel_half_window_s * fps).round() as usize).max(1);
@@ -133,7 +151,6 @@ pub fn smooth_track(
         .collect();
     let heading = headings(&pos, &vel, &axes, fps, cfg.heading_min_mps, flow);
 
-    let (length_m, width_m) = robust_size(&seen);
     let class = vote_class(&seen);
     let track = Track {
         track_id: id,
@@ -457,5 +474,39 @@ mod tests {
         assert!((heading_at_start(&stands_then(30.0, 1.0, 0)).abs() - PI).abs() < 0.1);
         assert!((heading_at_start(&stands_then(30.0, 1.0, 5)).abs() - PI).abs() < 0.1);
         assert!(heading_at_start(&stands_then(-30.0, -1.0, 5)).abs() < 0.1);
+    }
+
+    #[test]
+    fn boxes_of_a_part_of_the_vehicle_barely_pull_the_track() {
+        let fps = 30.0;
+        let mut rng = SimRng::new(8);
+        // 10 m/s east; every third box shows only the front half of the car (its centre
+        // 1.1 m ahead), every seventh one the car merged with the one ahead.
+        let frames: Vec<(u32, Option<TrackObservation>)> = (0..150u32)
+            .map(|f| {
+                let x = 10.0 * f as f64 / fps + rng.gauss(0.0, 0.1);
+                let o = match (f % 3, f % 7) {
+                    (0, _) => ob(x + 1.1, 0.0, 2.3),
+                    (_, 0) => ob(x + 3.0, 0.0, 10.6),
+                    _ => ob(x, 0.0, 4.5),
+                };
+                (f, Some(o))
+            })
+            .collect();
+        let rmse = |cfg: &SmoothConfig| {
+            let (_, pts) = smooth_track(TrackId(1), &frames, fps, cfg, None).unwrap();
+            let e: f64 = pts
+                .iter()
+                .map(|p| (p.x_m - 10.0 * p.frame as f64 / fps).powi(2))
+                .sum::<f64>()
+                / pts.len() as f64;
+            e.sqrt()
+        };
+        let weighted = rmse(&SmoothConfig::default());
+        let plain = rmse(&SmoothConfig {
+            misfit_sd_per_m: 0.0,
+            ..SmoothConfig::default()
+        });
+        assert!(weighted < 0.1 && plain > 0.5, "{weighted} vs {plain}");
     }
 }
