@@ -8,6 +8,9 @@ use crate::detection::Detection;
 use crate::geometry::{Vec2, WorldFromRef};
 use crate::types::TrackId;
 
+/// A run of a track: (frame, the observation it took there; `None` where it coasted).
+type Piece = Vec<(u32, Option<TrackObservation>)>;
+
 /// Tuning of tracking and smoothing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackingConfig {
@@ -34,6 +37,15 @@ pub struct TrackingConfig {
     pub duplicate_share: f64,
     /// Tracks that learn which way each lane drives travel at least this far, m.
     pub flow_min_travel_m: f64,
+    /// A piece that starts at most this long after another ends, where that one would
+    /// have got to, continues it, s.
+    pub link_max_gap_s: f64,
+    /// How far from there it may start, m (plus half how far the boxes at either end
+    /// are from their vehicle's length)...
+    pub link_m: f64,
+    /// ...and how much faster or slower, m/s, plus this per second of the gap, m/s².
+    pub link_dv_mps: f64,
+    pub link_accel_mps2: f64,
 }
 
 impl Default for TrackingConfig {
@@ -50,6 +62,10 @@ impl Default for TrackingConfig {
             duplicate_m: 2.5,
             duplicate_share: 0.6,
             flow_min_travel_m: 20.0,
+            link_max_gap_s: 1.0,
+            link_m: 1.0,
+            link_dv_mps: 1.5,
+            link_accel_mps2: 4.0,
         }
     }
 }
@@ -107,22 +123,24 @@ pub fn track_detections(
             .collect();
         tracker.step(f as u32, f as f64 / fps, &o);
     }
-    let pieces: Vec<Vec<(u32, Option<TrackObservation>)>> =
-        split_impossible_gaps(&tracker.finish_all(), &per_frame, fps, cfg)
-            .into_iter()
-            .filter(|p| {
-                let seen: Vec<&TrackObservation> =
-                    p.iter().filter_map(|(_, o)| o.as_ref()).collect();
-                let span = (p[p.len() - 1].0 - p[0].0 + 1) as f64;
-                // What stands, mostly unseen, is no vehicle (a ghost, a fragment of a
-                // queue); a vehicle seen arriving and leaving has travelled.
-                let travelled = seen
-                    .iter()
-                    .any(|o| (o.x_m - seen[0].x_m).hypot(o.y_m - seen[0].y_m) >= cfg.min_travel_m);
-                seen.len() >= cfg.min_observations
-                    && (travelled || seen.len() as f64 >= cfg.min_seen_share * span)
-            })
-            .collect();
+    let pieces: Vec<Piece> = link_fragments(
+        split_impossible_gaps(&tracker.finish_all(), &per_frame, fps, cfg),
+        fps,
+        cfg,
+    )
+    .into_iter()
+    .filter(|p| {
+        let seen: Vec<&TrackObservation> = p.iter().filter_map(|(_, o)| o.as_ref()).collect();
+        let span = (p[p.len() - 1].0 - p[0].0 + 1) as f64;
+        // What stands, mostly unseen, is no vehicle (a ghost, a fragment of a
+        // queue); a vehicle seen arriving and leaving has travelled.
+        let travelled = seen
+            .iter()
+            .any(|o| (o.x_m - seen[0].x_m).hypot(o.y_m - seen[0].y_m) >= cfg.min_travel_m);
+        seen.len() >= cfg.min_observations
+            && (travelled || seen.len() as f64 >= cfg.min_seen_share * span)
+    })
+    .collect();
     // Smoothed once to learn where the traffic drives, then again with that known (the
     // heading of vehicles that only stand).
     let mut flow = FlowField::new(1.0);
@@ -245,7 +263,7 @@ fn split_impossible_gaps(
     per_frame: &[Vec<TrackObservation>],
     fps: f64,
     cfg: &TrackingConfig,
-) -> Vec<Vec<(u32, Option<TrackObservation>)>> {
+) -> Vec<(usize, Piece)> {
     // Which track took each observation.
     let mut owner: Vec<Vec<Option<usize>>> =
         per_frame.iter().map(|v| vec![None; v.len()]).collect();
@@ -259,12 +277,12 @@ fn split_impossible_gaps(
     let r2 = cfg.gap_clearance_m.powi(2);
     let mut out = Vec::new();
     for (k, ft) in finished.iter().enumerate() {
-        let frames: Vec<(u32, Option<TrackObservation>)> = ft
+        let frames: Piece = ft
             .frames
             .iter()
             .map(|&(f, i)| (f, i.map(|i| per_frame[f as usize][i])))
             .collect();
-        let mut piece: Vec<(u32, Option<TrackObservation>)> = Vec::new();
+        let mut piece: Piece = Vec::new();
         let mut last_seen: Option<TrackObservation> = None;
         let mut i = 0;
         while i < frames.len() {
@@ -306,21 +324,154 @@ fn split_impossible_gaps(
             let backward = went_backward(&piece, &before, &after, fps, cfg)
                 || went_backward(&reversed(&frames[j..ahead_end]), &after, &before, fps, cfg);
             if taken_by_another || backward {
-                out.push(std::mem::take(&mut piece));
+                out.push((k, std::mem::take(&mut piece)));
             } else {
                 piece.extend_from_slice(&frames[i..j]);
             }
             i = j;
         }
-        out.push(piece);
+        out.push((k, piece));
     }
-    out.retain(|p| !p.is_empty());
+    out.retain(|(_, p)| !p.is_empty());
+    out
+}
+
+/// A piece's state at one of its ends, from the sightings within a second of it.
+struct PieceEnd {
+    frame: u32,
+    /// Centre at `frame` and velocity, from a least-squares line through the sightings.
+    pos: Vec2,
+    vel: Vec2,
+    /// How far the boxes there are from the piece's typical length, m (their centres
+    /// may be off by half that).
+    misfit_m: f64,
+}
+
+/// The state at the end (`last`) or the start of `piece`, `None` with fewer than 5
+/// sightings within a second of it.
+fn piece_end(piece: &[(u32, Option<TrackObservation>)], fps: f64, last: bool) -> Option<PieceEnd> {
+    let seen: Vec<(u32, TrackObservation)> = piece
+        .iter()
+        .filter_map(|&(f, o)| o.map(|o| (f, o)))
+        .collect();
+    let &(f_end, _) = if last { seen.last()? } else { seen.first()? };
+    let near: Vec<&(u32, TrackObservation)> = seen
+        .iter()
+        .filter(|(f, _)| (f.abs_diff(f_end) as f64) < fps)
+        .collect();
+    if near.len() < 5 {
+        return None;
+    }
+    let n = near.len() as f64;
+    let t = |f: u32| (f as f64 - f_end as f64) / fps;
+    let tm = near.iter().map(|(f, _)| t(*f)).sum::<f64>() / n;
+    let pm = near
+        .iter()
+        .fold(Vec2::zeros(), |a, (_, o)| a + Vec2::new(o.x_m, o.y_m))
+        / n;
+    let (mut stt, mut stp) = (0.0, Vec2::zeros());
+    for (f, o) in &near {
+        let dt = t(*f) - tm;
+        stt += dt * dt;
+        stp += (Vec2::new(o.x_m, o.y_m) - pm) * dt;
+    }
+    let vel = if stt > 0.0 { stp / stt } else { Vec2::zeros() };
+    let typical = {
+        let mut l: Vec<f64> = seen
+            .iter()
+            .filter(|(_, o)| o.whole)
+            .map(|(_, o)| o.length_m)
+            .collect();
+        l.sort_by(f64::total_cmp);
+        l.get(l.len() / 2).copied()
+    };
+    let misfit_m = match typical {
+        Some(typ) => {
+            let mut d: Vec<f64> = near
+                .iter()
+                .filter(|(_, o)| o.whole)
+                .map(|(_, o)| (o.length_m - typ).abs())
+                .collect();
+            d.sort_by(f64::total_cmp);
+            d.get(d.len() / 2).copied().unwrap_or(0.0)
+        }
+        None => 0.0,
+    };
+    Some(PieceEnd {
+        frame: f_end,
+        pos: pm - vel * tm,
+        vel,
+        misfit_m,
+    })
+}
+
+/// Pieces joined where one ends and another starts soon after, where the first would
+/// have got to with the speeds at both ends (a vehicle the online tracker lost when its
+/// box jumped: merged with a neighbour's, then whole again). Pieces cut from one track
+/// are not joined again, and each end joins at most one start, the nearest first.
+fn link_fragments(pieces: Vec<(usize, Piece)>, fps: f64, cfg: &TrackingConfig) -> Vec<Piece> {
+    let ends: Vec<Option<PieceEnd>> = pieces
+        .iter()
+        .map(|(_, p)| piece_end(p, fps, true))
+        .collect();
+    let starts: Vec<Option<PieceEnd>> = pieces
+        .iter()
+        .map(|(_, p)| piece_end(p, fps, false))
+        .collect();
+    let mut candidates: Vec<(f64, usize, usize)> = Vec::new();
+    for (a, ea) in ends.iter().enumerate() {
+        let Some(ea) = ea else { continue };
+        for (b, sb) in starts.iter().enumerate() {
+            let Some(sb) = sb else { continue };
+            if pieces[a].0 == pieces[b].0 || sb.frame <= ea.frame {
+                continue;
+            }
+            let dt = (sb.frame - ea.frame) as f64 / fps;
+            if dt > cfg.link_max_gap_s {
+                continue;
+            }
+            let expected = ea.pos + (ea.vel + sb.vel) * (dt / 2.0);
+            let miss = (sb.pos - expected).norm();
+            let allowed = cfg.link_m + 0.5 * (ea.misfit_m + sb.misfit_m);
+            let dv = (sb.vel - ea.vel).norm();
+            if miss <= allowed && dv <= cfg.link_dv_mps + cfg.link_accel_mps2 * dt {
+                candidates.push((miss, a, b));
+            }
+        }
+    }
+    candidates.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut next: Vec<Option<usize>> = vec![None; pieces.len()];
+    let mut has_prev = vec![false; pieces.len()];
+    for (_, a, b) in candidates {
+        if next[a].is_none() && !has_prev[b] {
+            next[a] = Some(b);
+            has_prev[b] = true;
+        }
+    }
+    let mut pieces: Vec<Option<Piece>> = pieces.into_iter().map(|(_, p)| Some(p)).collect();
+    let mut out = Vec::new();
+    for head in 0..pieces.len() {
+        if has_prev[head] {
+            continue;
+        }
+        let mut chain = pieces[head].take().unwrap_or_default();
+        let mut k = head;
+        while let Some(b) = next[k] {
+            let piece = pieces[b].take().unwrap_or_default();
+            if let (Some(&(fa, _)), Some(&(fb, _))) = (chain.last(), piece.first()) {
+                chain.extend((fa + 1..fb).map(|f| (f, None)));
+            }
+            chain.extend(piece);
+            k = b;
+        }
+        out.push(chain);
+    }
     out
 }
 
 /// `run` backwards in time (frames counted down from its last one), so that the motion
 /// after a gap reads as the motion before it of a vehicle driving the other way.
-fn reversed(run: &[(u32, Option<TrackObservation>)]) -> Vec<(u32, Option<TrackObservation>)> {
+fn reversed(run: &[(u32, Option<TrackObservation>)]) -> Piece {
     let last = run.last().map_or(0, |r| r.0);
     run.iter().rev().map(|&(f, o)| (last - f, o)).collect()
 }
@@ -590,5 +741,55 @@ mod tests {
         };
         let tracked = track_detections(&dets, &world, FPS, 300, &no_dedup);
         assert_eq!(tracked.tracks.len(), 3, "the part has a track of its own");
+    }
+
+    #[test]
+    fn a_vehicle_lost_for_a_moment_is_one_track_but_the_next_one_is_not() {
+        let obs = |x: f64, length_m: f64| TrackObservation {
+            x_m: x,
+            y_m: 0.0,
+            length_m,
+            width_m: 1.8,
+            class: VehicleClass::Car,
+            score: 0.8,
+            whole: true,
+            axis_rad: Some(0.0),
+        };
+        let fps = 30.0;
+        // East at 8 m/s: seen in frames 0..60, lost for 10 frames, seen from 70 on.
+        let run = |frames: std::ops::Range<u32>, x0: f64, length_m: f64| -> Piece {
+            frames
+                .map(|f| (f, Some(obs(x0 + 8.0 * f as f64 / fps, length_m))))
+                .collect()
+        };
+        let cfg = TrackingConfig::default();
+        let linked = link_fragments(
+            vec![(0, run(0..60, 0.0, 4.5)), (1, run(70..150, 0.0, 4.5))],
+            fps,
+            &cfg,
+        );
+        assert_eq!(linked.len(), 1);
+        assert_eq!(linked[0].len(), 150, "the gap filled frame by frame");
+        assert!(linked[0][65].1.is_none());
+        // The one found 6 m behind is the next vehicle of the queue; one starting at
+        // 3 m/s is no vehicle that drove 8 m/s a third of a second before.
+        let behind = link_fragments(
+            vec![(0, run(0..60, 0.0, 4.5)), (1, run(70..150, -6.0, 4.5))],
+            fps,
+            &cfg,
+        );
+        assert_eq!(behind.len(), 2);
+        let slow: Piece = (70..150u32)
+            .map(|f| (f, Some(obs(18.7 + 3.0 * (f - 70) as f64 / fps, 4.5))))
+            .collect();
+        let slower = link_fragments(vec![(0, run(0..60, 0.0, 4.5)), (1, slow)], fps, &cfg);
+        assert_eq!(slower.len(), 2);
+        // Pieces cut from one track stay apart.
+        let same = link_fragments(
+            vec![(0, run(0..60, 0.0, 4.5)), (0, run(70..150, 0.0, 4.5))],
+            fps,
+            &cfg,
+        );
+        assert_eq!(same.len(), 2);
     }
 }
