@@ -23,9 +23,10 @@ pub struct SmoothConfig {
     pub heading_min_mps: f64,
     /// Acceleration is the slope of the smoothed velocity over ±this long, s.
     pub accel_half_window_s: f64,
-    /// A whole box whose length differs from the track's counts with this much more
+    /// A box whose length differs from the track's counts with this much more
     /// measurement uncertainty per metre of difference, m/m (its centre may be off by
     /// half the difference; weighted more than that, such boxes barely pull the track).
+    /// A box cut by the frame's border counts by the length it was completed to.
     pub misfit_sd_per_m: f64,
 }
 
@@ -100,18 +101,15 @@ pub fn smooth_track(
     let all: Vec<u32> = (first..=last).collect();
     let t: Vec<f64> = all.iter().map(|&f| f as f64 / fps).collect();
     let (length_m, width_m) = robust_size(&seen);
-    // A whole box shorter or longer than the vehicle is a part of it or it merged with
-    // another: its centre may be off by up to half the difference, and counts as less
-    // certain the more it differs.
+    // A box shorter or longer than the vehicle is a part of it, a merge with another,
+    // or a box cut by the frame's border and completed to its class's typical length:
+    // its centre may be off by up to half the difference, and counts as less certain
+    // the more it differs.
     let z: Vec<Option<(Vector2<f64>, f64)>> = all
         .iter()
         .map(|f| {
             by_frame.get(f).map(|o| {
-                let off = if o.whole {
-                    cfg.misfit_sd_per_m * (o.length_m - length_m).abs()
-                } else {
-                    0.0
-                };
+                let off = cfg.misfit_sd_per_m * (o.length_m - length_m).abs();
                 (Vector2::new(o.x_m, o.y_m), cfg.model.meas_sd_m.hypot(off))
             })
         })
@@ -325,7 +323,12 @@ fn headings(
         // A vehicle standing with nothing else to tell its heading waits in a queue,
         // facing the junction (the world origin).
         let to_centre = (-mid.y).atan2(-mid.x);
-        let held = if i > 0 {
+        // A track that drove against the lane's traffic before it stopped was a box
+        // jumping about (a queue's merged and cut boxes), not a vehicle that will reverse.
+        let against = |h: f64| lane.is_some_and(|l| wrap_angle(h - l).abs() > FRAC_PI_2);
+        let held = if i > 0 && against(out[i - 1]) {
+            lane
+        } else if i > 0 {
             Some(out[i - 1])
         } else if drives_off {
             dir[j]
@@ -474,6 +477,69 @@ mod tests {
         assert!((heading_at_start(&stands_then(30.0, 1.0, 0)).abs() - PI).abs() < 0.1);
         assert!((heading_at_start(&stands_then(30.0, 1.0, 5)).abs() - PI).abs() < 0.1);
         assert!(heading_at_start(&stands_then(-30.0, -1.0, 5)).abs() < 0.1);
+    }
+
+    #[test]
+    fn a_stop_after_a_lurch_against_the_lane_faces_the_lane() {
+        let fps = 10.0;
+        let cfg = SmoothConfig::default();
+        // 1 s east at 2 m/s (a box jumping in a queue), 3 s standing, 3 s west.
+        let mut frames = Vec::new();
+        let mut x = 20.0;
+        for f in 0..70u32 {
+            if f < 10 {
+                x += 0.2;
+            } else if f >= 40 {
+                x -= 0.2;
+            }
+            frames.push((f, Some(ob(x, 0.0, 4.5))));
+        }
+        let mut west = FlowField::new(1.0);
+        for k in 0..60 {
+            west.add(k as f64, 0.0, PI);
+        }
+        let heading_at = |flow: Option<&FlowField>, f: usize| {
+            smooth_track(TrackId(1), &frames, fps, &cfg, flow)
+                .unwrap()
+                .1[f]
+                .heading_rad
+        };
+        assert!((heading_at(Some(&west), 25).abs() - PI).abs() < 0.1);
+        // With no lane known, the heading before the stop holds.
+        assert!(heading_at(None, 25).abs() < 0.1);
+    }
+
+    #[test]
+    fn boxes_completed_at_the_border_count_by_their_misfit() {
+        let fps = 30.0;
+        let mut rng = SimRng::new(9);
+        // A 6 m van drives east at 8 m/s out of the frame: in its last 40 frames the
+        // border cuts it, and the boxes completed to a car's 4.6 m sit 0.7 m behind.
+        let frames: Vec<(u32, Option<TrackObservation>)> = (0..120u32)
+            .map(|f| {
+                let x = 8.0 * f as f64 / fps + rng.gauss(0.0, 0.1);
+                let o = if f >= 80 {
+                    TrackObservation {
+                        whole: false,
+                        ..ob(x - 0.7, 0.0, 4.6)
+                    }
+                } else {
+                    ob(x, 0.0, 6.0)
+                };
+                (f, Some(o))
+            })
+            .collect();
+        let (_, pts) =
+            smooth_track(TrackId(1), &frames, fps, &SmoothConfig::default(), None).unwrap();
+        let tail: Vec<f64> = pts[80..]
+            .iter()
+            .map(|p| p.x_m - 8.0 * p.frame as f64 / fps)
+            .collect();
+        let mean = tail.iter().sum::<f64>() / tail.len() as f64;
+        assert!(
+            mean > -0.35,
+            "the cut boxes pull the track back by {mean} m"
+        );
     }
 
     #[test]

@@ -11,6 +11,7 @@
 //! Samples are stored whole (BGR, `(0, 0, 0)` = outside the frame at that moment), so
 //! memory is `samples × width × height × 3` bytes: 60 samples of 1080p are 370 MB.
 
+use super::canvas::Canvas;
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -95,15 +96,27 @@ pub struct BackgroundBuilder {
     cfg: BackgroundConfig,
     width: usize,
     height: usize,
-    samples: Vec<Vec<u8>>,
+    samples: Vec<Sample>,
+}
+
+/// A sample as it was handed over: the canvas it goes onto is known only at the end of
+/// the stabilization pass.
+enum Sample {
+    /// A frame (BGR, its own pixels) and where it lies in the reference frame.
+    Frame(Mat, Homography),
+    /// Reference-frame pixels (BGR, `(0, 0, 0)` = no data).
+    Reference(Vec<u8>),
 }
 
 /// What the builder made.
 pub struct Background {
-    /// The empty road, BGR, reference-frame pixels.
+    /// The empty road, BGR, canvas pixels.
     pub image: Vec<u8>,
+    /// The canvas's size.
     pub width: usize,
     pub height: usize,
+    /// Where the canvas lies in the reference frame; every per-pixel field is on it.
+    pub canvas: Canvas,
     /// Samples whose pixels went into it.
     pub n_samples: usize,
     /// Pixels where a waiting vehicle was in the median and the road was put back.
@@ -158,39 +171,49 @@ impl BackgroundBuilder {
         self.samples.is_empty()
     }
 
-    /// Adds a frame (BGR, its own pixels) warped into the reference frame.
+    /// Adds a frame (BGR, its own pixels) that `ref_from_frame` places in the reference
+    /// frame; it is warped onto the canvas when the background is built.
     pub fn add(&mut self, frame_bgr: &Mat, ref_from_frame: &Homography) -> opencv::Result<()> {
-        let size = Size::new(self.width as i32, self.height as i32);
-        let warped = warp_to_reference(frame_bgr, ref_from_frame, size)?;
-        let valid = frame_footprint(frame_bgr.size()?, ref_from_frame, size, 2)?;
-        let mut buf = warped.data_bytes()?.to_vec();
-        let mask = valid.data_bytes()?;
-        for (px, &m) in buf.chunks_exact_mut(3).zip(mask) {
-            if m == 0 {
-                px.fill(0);
-            } else if px == [0, 0, 0] {
-                px[0] = 1; // a real black pixel is not "outside"
-            }
-        }
-        self.samples.push(buf);
+        self.samples
+            .push(Sample::Frame(frame_bgr.try_clone()?, *ref_from_frame));
         Ok(())
     }
 
     /// Adds a sample already in the reference frame (BGR, `(0, 0, 0)` = no data).
     pub fn add_reference_pixels(&mut self, bgr: Vec<u8>) {
         assert_eq!(bgr.len(), self.width * self.height * 3);
-        self.samples.push(bgr);
+        self.samples.push(Sample::Reference(bgr));
     }
 
-    pub fn build(mut self) -> opencv::Result<Background> {
-        let (w, h) = (self.width, self.height);
-        normalise_gains(&mut self.samples);
-        let (mut image, alt) = stable_states(&self.samples, w * h, &self.cfg);
+    /// The background on the reference frame itself.
+    pub fn build(self) -> opencv::Result<Background> {
+        let canvas = Canvas::reference(self.width, self.height);
+        self.build_on(canvas)
+    }
+
+    /// The background on `canvas` (grown from this builder's reference frame).
+    pub fn build_on(mut self, canvas: Canvas) -> opencv::Result<Background> {
+        assert_eq!(
+            (canvas.ref_width, canvas.ref_height),
+            (self.width, self.height),
+            "the canvas grows this reference frame"
+        );
+        let samples: Vec<Vec<u8>> = std::mem::take(&mut self.samples)
+            .into_iter()
+            .map(|s| canvas_pixels(s, &canvas))
+            .collect::<opencv::Result<_>>()?;
+        self.build_from(samples, canvas)
+    }
+
+    fn build_from(self, mut samples: Vec<Vec<u8>>, canvas: Canvas) -> opencv::Result<Background> {
+        let (w, h) = (canvas.width, canvas.height);
+        normalise_gains(&mut samples, &canvas.reference_grid(37));
+        let (mut image, alt) = stable_states(&samples, w * h, &self.cfg);
         let ambiguous = open_mask(&alt, w, h, self.cfg.ambiguity_open_px)?;
         let local = local_mean(&image, &ambiguous, w, h, self.cfg.road_window_px)?;
         // The typical road colour from where traffic drove (pixels that changed in two
         // samples or more): trees, roofs, kerbs and grass around a lane never change.
-        let (changed, _) = counts(&self.samples, &image, self.cfg.differ_levels);
+        let (changed, _) = counts(&samples, &image, self.cfg.differ_levels);
         let not_road: Vec<u8> = ambiguous
             .iter()
             .zip(&changed)
@@ -207,14 +230,8 @@ impl BackgroundBuilder {
                 }
             }
         }
-        let pixels_restored = restore(
-            &mut image,
-            &alt,
-            &ambiguous,
-            &local,
-            &self.samples,
-            &self.cfg,
-        ) + restore_recurring(&mut image, &self.samples, &typical, &self.cfg);
+        let pixels_restored = restore(&mut image, &alt, &ambiguous, &local, &samples, &self.cfg)
+            + restore_recurring(&mut image, &samples, &typical, &self.cfg);
         // The road colour the detector sees ghosts by, from the repaired background.
         let local = local_mean(&image, &ambiguous, w, h, self.cfg.road_window_px)?;
         let road_colour: Vec<u8> = local
@@ -240,13 +257,13 @@ impl BackgroundBuilder {
                 }
             })
             .collect();
-        let (foreground_counts, valid_counts) =
-            counts(&self.samples, &image, self.cfg.differ_levels);
+        let (foreground_counts, valid_counts) = counts(&samples, &image, self.cfg.differ_levels);
         Ok(Background {
             image,
             width: w,
             height: h,
-            n_samples: self.samples.len(),
+            canvas,
+            n_samples: samples.len(),
             pixels_restored,
             foreground_counts,
             valid_counts,
@@ -256,28 +273,76 @@ impl BackgroundBuilder {
     }
 }
 
+/// A sample's pixels on the canvas (BGR, `(0, 0, 0)` = no data).
+fn canvas_pixels(sample: Sample, canvas: &Canvas) -> opencv::Result<Vec<u8>> {
+    let size = Size::new(canvas.width as i32, canvas.height as i32);
+    match sample {
+        Sample::Frame(frame_bgr, ref_from_frame) => {
+            let canvas_from_frame = canvas.canvas_from_ref().compose(&ref_from_frame);
+            let warped = warp_to_reference(&frame_bgr, &canvas_from_frame, size)?;
+            let valid = frame_footprint(frame_bgr.size()?, &canvas_from_frame, size, 2)?;
+            drop(frame_bgr);
+            let mut buf = warped.data_bytes()?.to_vec();
+            let mask = valid.data_bytes()?;
+            for (px, &m) in buf.chunks_exact_mut(3).zip(mask) {
+                if m == 0 {
+                    px.fill(0);
+                } else if px == [0, 0, 0] {
+                    px[0] = 1; // a real black pixel is not "outside"
+                }
+            }
+            Ok(buf)
+        }
+        Sample::Reference(bgr) => {
+            if canvas.width == canvas.ref_width && canvas.height == canvas.ref_height {
+                return Ok(bgr);
+            }
+            let mut buf = vec![0u8; canvas.width * canvas.height * 3];
+            let r = canvas.reference_rect();
+            let row = canvas.ref_width * 3;
+            for (y, src) in bgr.chunks_exact(row).enumerate() {
+                let at = ((y + r.y as usize) * canvas.width + r.x as usize) * 3;
+                buf[at..at + row].copy_from_slice(src);
+            }
+            Ok(buf)
+        }
+    }
+}
+
 impl Background {
     /// Uses the image at `path` (BGR, the reference frame's size) as the background.
     pub fn replace_image(&mut self, path: &std::path::Path) -> anyhow::Result<()> {
         use anyhow::Context;
         let m = opencv::imgcodecs::imread(path, opencv::imgcodecs::IMREAD_COLOR)
             .with_context(|| format!("reading {}", path.display()))?;
+        let c = self.canvas;
         anyhow::ensure!(
-            m.cols() as usize == self.width && m.rows() as usize == self.height,
+            m.cols() as usize == c.ref_width && m.rows() as usize == c.ref_height,
             "background {} is {}x{}, the reference frame is {}x{}",
             path.display(),
             m.cols(),
             m.rows(),
-            self.width,
-            self.height
+            c.ref_width,
+            c.ref_height
         );
-        self.image = m.data_bytes()?.to_vec();
+        // Inside the reference frame the image; beyond it, what the samples built.
+        let r = c.reference_rect();
+        let row = c.ref_width * 3;
+        for (y, src) in m.data_bytes()?.chunks_exact(row).enumerate() {
+            let at = ((y + r.y as usize) * c.width + r.x as usize) * 3;
+            self.image[at..at + row].copy_from_slice(src);
+        }
         Ok(())
     }
 
-    /// The image as an OpenCV BGR matrix.
-    pub fn to_mat(&self) -> opencv::Result<Mat> {
+    /// The whole canvas as an OpenCV BGR matrix.
+    pub fn canvas_mat(&self) -> opencv::Result<Mat> {
         crate::cvmat::mat_from_slice(&self.image, 3, self.height)
+    }
+
+    /// The reference frame's part as an OpenCV BGR matrix (what is saved and shown).
+    pub fn to_mat(&self) -> opencv::Result<Mat> {
+        self.canvas.crop(&self.canvas_mat()?)
     }
 }
 
@@ -336,13 +401,8 @@ fn differs(a: &[u8], b: &[u8], levels: u8) -> bool {
 }
 
 /// Scales each sample so that its typical ratio to the samples' median is 1 (the
-/// drone's exposure drifts), from a sparse grid of pixels.
-fn normalise_gains(samples: &mut [Vec<u8>]) {
-    const STEP: usize = 37;
-    let Some(n_px) = samples.first().map(|s| s.len() / 3) else {
-        return;
-    };
-    let grid: Vec<usize> = (0..n_px).step_by(STEP).collect();
+/// drone's exposure drifts), from a sparse grid of pixels (canvas indices).
+fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
     let mut column = Vec::with_capacity(samples.len());
     let reference: Vec<f32> = grid
         .iter()

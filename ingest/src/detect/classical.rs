@@ -7,6 +7,7 @@
 //! Works in reference-frame pixels; the scale (`m_per_px`) turns sizes into classes.
 
 use super::background::{Background, frame_footprint, lum, median_ratio, warp_to_reference};
+use super::canvas::Canvas;
 use crate::cvmat::{disk, mat_from_slice, morph};
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
 use opencv::imgproc;
@@ -43,6 +44,10 @@ pub struct ClassicalConfig {
     pub split_length_m: f64,
     /// Pieces in line with a gap under this are one vehicle, m.
     pub join_gap_m: f64,
+    /// A box cut by the frame's border is dropped when what shows is less than this
+    /// share of its class's typical length (the truth scores a vehicle from half of it
+    /// in view).
+    pub min_truncated_share: f64,
 }
 
 impl ClassicalConfig {
@@ -58,6 +63,7 @@ impl ClassicalConfig {
             min_width_m: 1.2,
             split_length_m: 6.6,
             join_gap_m: 1.0,
+            min_truncated_share: 0.5,
         }
     }
 }
@@ -68,6 +74,11 @@ pub struct ClassicalDetector {
     background: Vec<u8>,
     road_colour: Vec<u8>,
     road_typical: Vec<u8>,
+    /// The background's canvas: the detector works on it, its detections leave in
+    /// reference-frame pixels.
+    canvas: Canvas,
+    /// The pixels whose ratio to the background gives a frame's exposure gain.
+    gain_grid: Vec<usize>,
     size: Size,
     /// 255 on the road (detections elsewhere are dropped).
     road: Option<Vec<u8>>,
@@ -107,6 +118,8 @@ impl ClassicalDetector {
             background: background.image.clone(),
             road_colour: background.road_colour.clone(),
             road_typical: background.road_typical.clone(),
+            canvas: background.canvas,
+            gain_grid: background.canvas.reference_grid(29),
             size,
             road,
             open_kernel: imgproc::get_structuring_element(
@@ -118,21 +131,26 @@ impl ClassicalDetector {
         })
     }
 
-    /// The vehicles of one frame (BGR, its own pixels) registered by `ref_from_frame`.
+    /// The vehicles of one frame (BGR, its own pixels) registered by `ref_from_frame`,
+    /// in reference-frame pixels.
     pub fn detect(
         &self,
         frame_index: u32,
         frame_bgr: &Mat,
         ref_from_frame: &Homography,
     ) -> opencv::Result<Vec<Detection>> {
-        let warped = warp_to_reference(frame_bgr, ref_from_frame, self.size)?;
-        let valid = frame_footprint(frame_bgr.size()?, ref_from_frame, self.size, 1)?;
+        let canvas_from_frame = self.canvas.canvas_from_ref().compose(ref_from_frame);
+        let warped = warp_to_reference(frame_bgr, &canvas_from_frame, self.size)?;
+        let valid = frame_footprint(frame_bgr.size()?, &canvas_from_frame, self.size, 1)?;
         let (w, v) = (warped.data_bytes()?, valid.data_bytes()?);
-        let gain = frame_gain(w, &self.background, v);
+        let gain = frame_gain(w, &self.background, v, &self.gain_grid);
         let mask = self.foreground_with_gain(&warped, &valid, gain)?;
         let mut found = self.boxes(frame_index, &mask, &valid)?;
         for d in found.iter_mut().filter(|d| !d.truncated) {
             self.complete_in_background(d, w, v, gain);
+        }
+        for d in &mut found {
+            self.canvas.to_reference(d);
         }
         Ok(found)
     }
@@ -217,7 +235,12 @@ impl ClassicalDetector {
 
     /// The foreground mask (255 = vehicle) of a warped frame.
     pub fn foreground(&self, warped: &Mat, valid: &Mat) -> opencv::Result<Mat> {
-        let gain = frame_gain(warped.data_bytes()?, &self.background, valid.data_bytes()?);
+        let gain = frame_gain(
+            warped.data_bytes()?,
+            &self.background,
+            valid.data_bytes()?,
+            &self.gain_grid,
+        );
         self.foreground_with_gain(warped, valid, gain)
     }
 
@@ -432,6 +455,10 @@ impl ClassicalDetector {
                 VehicleClass::Car
             };
             let typical = typical_size_m(class).0 / k;
+            if b.length < self.cfg.min_truncated_share * typical {
+                // Mostly outside the frame: not yet (or no longer) a vehicle to place.
+                return None;
+            }
             if b.length < typical {
                 let dir = unit(b.axis);
                 let side: f64 = border_points
@@ -631,9 +658,10 @@ fn touches_border(points: &[Vec2], valid: &Mat) -> opencv::Result<bool> {
 
 /// The frame's exposure relative to the background: the median luminance ratio over a
 /// sparse grid of pixels (vehicles are a minority of them).
-fn frame_gain(warped: &[u8], background: &[u8], valid: &[u8]) -> f32 {
-    let mut ratios: Vec<f32> = (0..valid.len())
-        .step_by(29)
+fn frame_gain(warped: &[u8], background: &[u8], valid: &[u8], grid: &[usize]) -> f32 {
+    let mut ratios: Vec<f32> = grid
+        .iter()
+        .copied()
         .filter(|&p| valid[p] != 0)
         .filter_map(|p| {
             let (a, b) = (
@@ -659,6 +687,7 @@ mod tests {
             image,
             width: W as usize,
             height: H as usize,
+            canvas: crate::detect::canvas::Canvas::reference(W as usize, H as usize),
             n_samples: 0,
             pixels_restored: 0,
             foreground_counts: vec![0; (W * H) as usize],
@@ -819,9 +848,9 @@ mod tests {
     #[test]
     fn a_vehicle_cut_by_the_frame_border_is_completed_and_flagged() {
         let d = detector();
-        // 25 px of a car visible at the right border.
+        // 30 px of a car visible at the right border.
         let found = d
-            .boxes(0, &mask(&[(W - 25, 50, 25, 20)]), &all_valid())
+            .boxes(0, &mask(&[(W - 30, 50, 30, 20)]), &all_valid())
             .unwrap();
         assert_eq!(found.len(), 1);
         let b = &found[0];
@@ -832,6 +861,9 @@ mod tests {
             (b.x_ref_px + b.length_px / 2.0 - W as f64).abs() < 2.0,
             "{b:?}"
         );
+        // Less than half of it in view: not placed yet.
+        let mostly_out = mask(&[(W - 20, 50, 20, 20)]);
+        assert!(d.boxes(0, &mostly_out, &all_valid()).unwrap().is_empty());
     }
 
     #[test]

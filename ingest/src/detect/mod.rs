@@ -12,6 +12,7 @@
 
 pub mod background;
 pub mod bench;
+pub mod canvas;
 pub mod classical;
 pub mod export;
 pub mod onnx;
@@ -22,6 +23,7 @@ use crate::stabilize::{self, Method, Stabilization};
 use crate::video::{FrameSource, VideoError};
 use anyhow::{Context, Result};
 use background::{Background, BackgroundBuilder, BackgroundConfig};
+use canvas::Canvas;
 use classical::{ClassicalConfig, ClassicalDetector};
 use opencv::core::Mat;
 use std::path::{Path, PathBuf};
@@ -110,6 +112,7 @@ impl StageTimes {
 pub struct VideoDetections {
     pub detections: Vec<Detection>,
     pub stabilization: Stabilization,
+    /// On the canvas that covers every frame (its `to_mat` is the reference frame's part).
     pub background: Background,
     /// 255 on the road, reference-frame pixels.
     pub road_mask: Mat,
@@ -119,12 +122,13 @@ pub struct VideoDetections {
 }
 
 /// Axis-aligned boxes in frame pixels as detections in the reference frame (the box's
-/// extent mapped there), those centred off the road dropped.
+/// extent mapped there), those centred off the road (a mask on `canvas`) dropped.
 fn axis_detections(
     frame: u32,
     boxes: &[onnx::AxisBox],
     ref_from_frame: &urbanflow::geometry::Homography,
     road_mask: &Mat,
+    canvas: &Canvas,
 ) -> Result<Vec<Detection>> {
     use opencv::prelude::*;
     use urbanflow::geometry::Vec2;
@@ -142,7 +146,10 @@ fn axis_detections(
             .iter()
             .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.y), b.max(p.y)));
         let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
-        let (xi, yi) = (cx.round() as i32, cy.round() as i32);
+        let (xi, yi) = (
+            (cx - canvas.origin_x as f64).round() as i32,
+            (cy - canvas.origin_y as f64).round() as i32,
+        );
         if xi < 0 || yi < 0 || xi >= road_mask.cols() || yi >= road_mask.rows() {
             continue;
         }
@@ -170,6 +177,10 @@ fn axis_detections(
     }
     Ok(out)
 }
+
+/// How far the canvas may grow beyond the reference frame on each side, as a share of
+/// the frame's size.
+const MAX_CANVAS_MARGIN: f64 = 0.1;
 
 /// Progress of a long stage: (stage name, done, total).
 pub type Progress<'a> = &'a mut dyn FnMut(&str, u64, u64);
@@ -208,12 +219,22 @@ pub fn detect_video(
         |done, total| progress("stabilize", done, total),
     )?;
     let t1 = Instant::now();
-    let mut background = builder.build()?;
+    // The canvas covers every aligned frame: a drifting drone shows ground beyond the
+    // reference frame's border.
+    let ref_from_frames: Vec<urbanflow::geometry::Homography> = stabilization
+        .alignments
+        .iter()
+        .filter(|a| a.ok)
+        .filter_map(|a| a.frame_from_ref.inverse())
+        .collect();
+    let canvas = Canvas::covering(w, h, &ref_from_frames, MAX_CANVAS_MARGIN);
+    drop(ref_from_frames);
+    let mut background = builder.build_on(canvas)?;
     if let Some(p) = &opts.background_image {
         background.replace_image(p)?;
     }
     let road_mask = match &opts.road_mask {
-        Some(p) => road::from_png(p, w, h)?,
+        Some(p) => canvas.pad(&road::from_png(p, w, h)?)?,
         None => road::from_motion(&background, opts.classical.m_per_px)?,
     };
     let t2 = Instant::now();
@@ -258,6 +279,7 @@ pub fn detect_video(
                         &boxes,
                         &ref_from_frame,
                         &road_mask,
+                        &canvas,
                     )?);
                     frames_detected += 1;
                 }
@@ -315,7 +337,11 @@ pub fn detect_video(
                 &mut detections,
                 &|f| registration(f as usize).is_ok_and(|h| h.is_some()),
                 &|d| standing::background_vehicle_share(&background, d, cfg.vehicle_levels),
-                &|d| standing::inside_image(d, w, h, 1.0 / cfg.m_per_px),
+                &|g, d| {
+                    stabilization.alignments.get(g as usize).map_or(0, |a| {
+                        standing::corners_in_frame(d, &a.frame_from_ref, w, h)
+                    })
+                },
                 &cfg,
             );
             tracing::info!(boxes = added, "vehicles standing before they drove off");
@@ -329,7 +355,7 @@ pub fn detect_video(
         detections,
         stabilization,
         background,
-        road_mask,
+        road_mask: canvas.crop(&road_mask)?,
         frames_detected,
         times: StageTimes {
             stabilize_s: (t1 - t0).as_secs_f64(),
@@ -373,7 +399,14 @@ mod tests {
             b(40.0, 10.0, 58.0, 56.0),
             b(150.0, 10.0, 170.0, 20.0),
         ];
-        let d = axis_detections(4, &boxes, &ref_from_frame, &road).unwrap();
+        let d = axis_detections(
+            4,
+            &boxes,
+            &ref_from_frame,
+            &road,
+            &Canvas::reference(200, 100),
+        )
+        .unwrap();
         assert_eq!(d.len(), 2, "the one off the road is dropped");
         assert_eq!((d[0].x_ref_px, d[0].y_ref_px), (38.0, 29.0));
         assert_eq!(

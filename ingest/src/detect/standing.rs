@@ -15,7 +15,7 @@
 
 use super::background::Background;
 use urbanflow::detection::Detection;
-use urbanflow::geometry::{Vec2, convex_iou, point_in_convex, unit};
+use urbanflow::geometry::{Homography, Vec2, convex_iou, point_in_convex, unit};
 
 /// Tuning of the backfill.
 #[derive(Debug, Clone, PartialEq)]
@@ -56,13 +56,15 @@ impl StandingConfig {
 /// box at that spot in the earlier frames. `detections` are those of the whole
 /// recording sorted by frame; `detected` says which frames the detector saw (the
 /// unaligned ones get nothing); `background_vehicle(d)` is the share of box `d` where
-/// the background is not the road; `inside(d)` whether the box lies inside what the
-/// frames show, away from their border (where vehicles enter). Returns the boxes added.
+/// the background is not the road; `corners_in_view(g, d)` how many of box `d`'s four
+/// corners frame `g` shows. A vehicle born partly outside its frame is entering; going
+/// back, the boxes stop at a frame that shows less than half of the spot (a drifting
+/// drone): what stood there before is unknown. Returns the boxes added.
 pub fn backfill(
     detections: &mut Vec<Detection>,
     detected: &dyn Fn(u32) -> bool,
     background_vehicle: &dyn Fn(&Detection) -> f64,
-    inside: &dyn Fn(&Detection) -> bool,
+    corners_in_view: &dyn Fn(u32, &Detection) -> usize,
     cfg: &StandingConfig,
 ) -> usize {
     let Some(last) = detections.last().map(|d| d.frame) else {
@@ -90,7 +92,7 @@ pub fn backfill(
         });
         if !born
             || !departs(d, &by_frame, detections, cfg)
-            || !inside(d)
+            || corners_in_view(f, d) < 4
             || background_vehicle(d) < cfg.min_vehicle_share
         {
             continue;
@@ -100,13 +102,17 @@ pub fn backfill(
             if idx.iter().any(|&j| overlaps(d, &detections[j])) {
                 break;
             }
-            if detected(g) {
-                added.push(Detection {
-                    frame: g,
-                    score: cfg.score,
-                    ..d.clone()
-                });
+            if !detected(g) {
+                continue;
             }
+            if corners_in_view(g, d) < 2 {
+                break;
+            }
+            added.push(Detection {
+                frame: g,
+                score: cfg.score,
+                ..d.clone()
+            });
         }
     }
     let n = added.len();
@@ -119,6 +125,7 @@ pub fn backfill(
 /// colour around (by more than `levels` in a channel): a vehicle the background holds.
 /// Pixels whose typical colour is unknown count as road.
 pub fn background_vehicle_share(bg: &Background, d: &Detection, levels: u8) -> f64 {
+    let d = bg.canvas.to_canvas(d);
     let corners = d.corners();
     let (x0, y0, x1, y1) = d.bounds();
     let (w, h) = (bg.width as i64, bg.height as i64);
@@ -144,13 +151,22 @@ pub fn background_vehicle_share(bg: &Background, d: &Detection, levels: u8) -> f
     if n == 0 { 0.0 } else { far as f64 / n as f64 }
 }
 
-/// Whether box `d` lies inside a `width` × `height` image with `margin_px` to spare.
-pub fn inside_image(d: &Detection, width: usize, height: usize, margin_px: f64) -> bool {
-    let (x0, y0, x1, y1) = d.bounds();
-    x0 >= margin_px
-        && y0 >= margin_px
-        && x1 <= width as f64 - margin_px
-        && y1 <= height as f64 - margin_px
+/// How many corners of box `d` (reference-frame pixels) a `width` × `height` frame
+/// shows that `frame_from_ref` maps the reference frame to.
+pub fn corners_in_frame(
+    d: &Detection,
+    frame_from_ref: &Homography,
+    width: usize,
+    height: usize,
+) -> usize {
+    d.corners()
+        .iter()
+        .filter(|&&c| {
+            frame_from_ref.apply(c).is_some_and(|p| {
+                p.x >= 0.0 && p.y >= 0.0 && p.x <= width as f64 && p.y <= height as f64
+            })
+        })
+        .count()
 }
 
 /// Whether the vehicle born as `d` moves off along its axis: followed frame by frame to
@@ -254,7 +270,7 @@ mod tests {
         let mut v = scene();
         let before = v.len();
         let cfg = StandingConfig::new(0.1);
-        let n = backfill(&mut v, &|f| f != 10, &in_background, &|_| true, &cfg);
+        let n = backfill(&mut v, &|f| f != 10, &in_background, &|_, _| 4, &cfg);
         // Frames 0..50 at x = 200, less the unaligned frame 10.
         assert_eq!(n, 49);
         assert_eq!(v.len(), before + 49);
@@ -269,17 +285,17 @@ mod tests {
         let cfg = StandingConfig::new(0.1);
         // The background is road everywhere: nothing stood unseen.
         let mut v = scene();
-        assert_eq!(backfill(&mut v, &|_| true, &|_| 0.0, &|_| true, &cfg), 0);
+        assert_eq!(backfill(&mut v, &|_| true, &|_| 0.0, &|_, _| 4, &cfg), 0);
         // At the frame's border: it drove in.
         let mut v = scene();
         assert_eq!(
-            backfill(&mut v, &|_| true, &in_background, &|_| false, &cfg),
+            backfill(&mut v, &|_| true, &in_background, &|_, _| 3, &cfg),
             0
         );
         // The flicker at x = 800 (in the background, born at 60) never moves; only the
         // car at x = 200 is backfilled.
         let mut v = scene();
-        let n = backfill(&mut v, &|_| true, &in_background, &|_| true, &cfg);
+        let n = backfill(&mut v, &|_| true, &in_background, &|_, _| 4, &cfg);
         assert_eq!(n, 50);
         assert!(
             v.iter()
@@ -296,7 +312,39 @@ mod tests {
             v.push(det(f, 190.0 + f as f64, 100.0));
         }
         v.sort_by_key(|d| d.frame);
-        let n = backfill(&mut v, &|_| true, &in_background, &|_| true, &cfg);
+        let n = backfill(&mut v, &|_| true, &in_background, &|_, _| 4, &cfg);
         assert_eq!(n, 27, "frames 23..50");
+    }
+
+    #[test]
+    fn the_backfill_stops_at_a_frame_that_does_not_show_the_spot() {
+        let cfg = StandingConfig::new(0.1);
+        // The drone drifted: frames 20..30 show only x < 200 of the reference frame,
+        // one end of the car at x = 200 (still there); frames before 20 show x < 100.
+        let view = |g: u32, d: &Detection| {
+            let frame_from_ref = if g < 20 {
+                Homography::translation(900.0, 0.0)
+            } else if g < 30 {
+                Homography::translation(800.0, 0.0)
+            } else {
+                Homography::identity()
+            };
+            corners_in_frame(d, &frame_from_ref, 1000, 400)
+        };
+        let mut v = scene();
+        let n = backfill(&mut v, &|_| true, &in_background, &view, &cfg);
+        assert_eq!(n, 30, "frames 20..50");
+    }
+
+    #[test]
+    fn corners_in_frame_maps_the_corners_into_the_frame() {
+        let d = det(0, 100.0, 100.0); // 46 x 18 px: x 77..123, y 91..109
+        let f = |tx: f64, ty: f64| corners_in_frame(&d, &Homography::translation(tx, ty), 200, 200);
+        assert_eq!(f(0.0, 0.0), 4);
+        assert_eq!(f(-80.0, 0.0), 2, "x -3..43: the left end is out");
+        assert_eq!(f(70.0, 95.0), 2, "y 186..204: the bottom side is out");
+        assert_eq!(f(90.0, 95.0), 1, "and x 167..213");
+        assert_eq!(f(0.0, 300.0), 0);
+        assert_eq!(f(70.0, 0.0), 4);
     }
 }
