@@ -219,8 +219,10 @@ impl BackgroundBuilder {
             .zip(&changed)
             .map(|(&a, &n)| if a != 0 || n < 2 { 255 } else { 0 })
             .collect();
+        drop(changed);
         let window = self.cfg.recur.window_px;
         let mut typical = local_median(&image, &not_road, w, h, window, 16);
+        drop(not_road);
         // Where no traffic drove near, the unambiguous pixels around.
         if typical.iter().step_by(3).any(|&v| v < 0.0) {
             let all = local_median(&image, &ambiguous, w, h, window, 64);
@@ -232,8 +234,12 @@ impl BackgroundBuilder {
         }
         let pixels_restored = restore(&mut image, &alt, &ambiguous, &local, &samples, &self.cfg)
             + restore_recurring(&mut image, &samples, &typical, &self.cfg);
+        // Each intermediate goes as soon as it is used: on a 4K canvas one f32 colour
+        // per pixel is over 100 MB.
+        drop((alt, local));
         // The road colour the detector sees ghosts by, from the repaired background.
         let local = local_mean(&image, &ambiguous, w, h, self.cfg.road_window_px)?;
+        drop(ambiguous);
         let road_colour: Vec<u8> = local
             .chunks_exact(3)
             .flat_map(|r| {
@@ -247,6 +253,7 @@ impl BackgroundBuilder {
                 })
             })
             .collect();
+        drop(local);
         let road_typical: Vec<u8> = typical
             .iter()
             .map(|&v| {
@@ -257,6 +264,7 @@ impl BackgroundBuilder {
                 }
             })
             .collect();
+        drop(typical);
         let (foreground_counts, valid_counts) = counts(&samples, &image, self.cfg.differ_levels);
         Ok(Background {
             image,
@@ -897,7 +905,7 @@ fn local_mean(
             }
         }
     }
-    let blur = |v: &[f32], ch: i32| -> opencv::Result<Vec<f32>> {
+    let blur = |v: &[f32], ch: i32| -> opencv::Result<Mat> {
         let m = crate::cvmat::mat_from_slice(v, ch, h)?;
         let mut out = Mat::default();
         imgproc::box_filter(
@@ -909,10 +917,15 @@ fn local_mean(
             false,
             core::BORDER_CONSTANT,
         )?;
-        Ok(out.reshape(1, 1)?.data_typed::<f32>()?.to_vec())
+        Ok(out)
     };
+    // Each buffer goes once blurred: on a 4K canvas, f32 colours take 100 MB.
     let sum = blur(&weighted, 3)?;
+    drop(weighted);
     let n = blur(&weight, 1)?;
+    drop(weight);
+    let (sum, n) = (sum.reshape(1, 1)?, n.reshape(1, 1)?);
+    let (sum, n) = (sum.data_typed::<f32>()?, n.data_typed::<f32>()?);
     let mut out = vec![-1f32; w * h * 3];
     for p in 0..w * h {
         if n[p] > 0.5 {

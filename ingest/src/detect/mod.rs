@@ -229,6 +229,13 @@ pub fn detect_video(
         .collect();
     let canvas = Canvas::covering(w, h, &ref_from_frames, MAX_CANVAS_MARGIN);
     drop(ref_from_frames);
+    tracing::info!(
+        origin_x = canvas.origin_x,
+        origin_y = canvas.origin_y,
+        width = canvas.width,
+        height = canvas.height,
+        "canvas covering every aligned frame"
+    );
     let mut background = builder.build_on(canvas)?;
     if let Some(p) = &opts.background_image {
         background.replace_image(p)?;
