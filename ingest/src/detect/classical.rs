@@ -511,17 +511,22 @@ impl ClassicalDetector {
         if !too_long && !too_wide {
             return Ok(vec![(whole, pts)]);
         }
-        // Cut along the axis (queues) or across it (side by side).
-        let (dir, extent, min_piece_m) = if too_long {
-            (unit(whole.axis), whole.length, 2.8)
-        } else {
-            (
-                unit(whole.axis + std::f64::consts::FRAC_PI_2),
-                whole.width,
-                1.4,
-            )
-        };
-        // Width profile along the axis from the blob's pixels.
+        // Cut across the axis (side by side: a blob wider than any vehicle) or along it
+        // (queues); when both apply, across first, along where that finds no neck.
+        let along_axis = (unit(whole.axis), whole.length, 2.8);
+        let across_axis = (
+            unit(whole.axis + std::f64::consts::FRAC_PI_2),
+            whole.width,
+            1.4,
+        );
+        let mut tries = Vec::new();
+        if too_wide {
+            tries.push(across_axis);
+        }
+        if too_long {
+            tries.push(along_axis);
+        }
+        // The blob's pixels.
         let rect = imgproc::bounding_rect(contour)?;
         let mut blob = Mat::new_size_with_default(rect.size(), core::CV_8UC1, Scalar::all(0.0))?;
         let mut one = Vector::<Vector<Point>>::new();
@@ -539,26 +544,30 @@ impl ClassicalDetector {
         )?;
         let mut and = Mat::default();
         core::bitwise_and(&blob, &Mat::roi(mask, rect)?, &mut and, &core::no_array())?;
-        let half = extent / 2.0;
-        let n_bins = extent.ceil() as usize + 1;
-        let mut profile = vec![0u32; n_bins];
         let mut pixels: Vec<Vec2> = Vec::new();
         for y in 0..rect.height {
             let row = and.at_row::<u8>(y)?;
             for (x, &v) in row.iter().enumerate() {
-                if v == 0 {
-                    continue;
+                if v != 0 {
+                    pixels.push(Vec2::new((rect.x + x as i32) as f64, (rect.y + y) as f64));
                 }
-                let p = Vec2::new((rect.x + x as i32) as f64, (rect.y + y) as f64);
-                let t = ((p - whole.center).dot(&dir) + half).clamp(0.0, n_bins as f64 - 1.0);
-                profile[t as usize] += 1;
-                pixels.push(p);
             }
         }
-        let cuts = necks(&profile, (min_piece_m / k) as usize);
-        if cuts.is_empty() {
+        // The width profile in the direction of a cut, and its necks.
+        let found = tries.into_iter().find_map(|(dir, extent, min_piece_m)| {
+            let half = extent / 2.0;
+            let n_bins = extent.ceil() as usize + 1;
+            let mut profile = vec![0u32; n_bins];
+            for p in &pixels {
+                let t = ((p - whole.center).dot(&dir) + half).clamp(0.0, n_bins as f64 - 1.0);
+                profile[t as usize] += 1;
+            }
+            let cuts = necks(&profile, (min_piece_m / k) as usize);
+            (!cuts.is_empty()).then_some((dir, half, cuts))
+        });
+        let Some((dir, half, cuts)) = found else {
             return Ok(vec![(whole, pts)]);
-        }
+        };
         let mut bounds = vec![f64::MIN];
         bounds.extend(cuts.iter().map(|&c| c as f64 - half));
         bounds.push(f64::MAX);
@@ -880,6 +889,14 @@ mod tests {
         // Two cars 2 m apart in one lane stay two.
         let apart = mask(&[(10, 50, 48, 20), (78, 50, 48, 20)]);
         assert_eq!(d.boxes(0, &apart, &all_valid()).unwrap().len(), 2);
+        // A bus and a truck side by side, joined by a shadow: the blob is too long for a
+        // vehicle as well as too wide, and is cut across.
+        let side = mask(&[(10, 20, 122, 27), (70, 47, 30, 10), (70, 57, 82, 27)]);
+        let mut found = d.boxes(0, &side, &all_valid()).unwrap();
+        found.sort_by(|a, b| b.length_px.total_cmp(&a.length_px));
+        assert_eq!(found.len(), 2, "{found:?}");
+        assert!((found[0].length_px - 120.0).abs() < 3.0, "{found:?}");
+        assert!((found[1].length_px - 80.0).abs() < 3.0, "{found:?}");
     }
 
     #[test]
