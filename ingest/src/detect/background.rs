@@ -306,12 +306,7 @@ fn canvas_pixels(sample: Sample, canvas: &Canvas) -> opencv::Result<Vec<u8>> {
                 return Ok(bgr);
             }
             let mut buf = vec![0u8; canvas.width * canvas.height * 3];
-            let r = canvas.reference_rect();
-            let row = canvas.ref_width * 3;
-            for (y, src) in bgr.chunks_exact(row).enumerate() {
-                let at = ((y + r.y as usize) * canvas.width + r.x as usize) * 3;
-                buf[at..at + row].copy_from_slice(src);
-            }
+            canvas.paste_reference(&mut buf, &bgr, 3);
             Ok(buf)
         }
     }
@@ -334,12 +329,7 @@ impl Background {
             c.ref_height
         );
         // Inside the reference frame the image; beyond it, what the samples built.
-        let r = c.reference_rect();
-        let row = c.ref_width * 3;
-        for (y, src) in m.data_bytes()?.chunks_exact(row).enumerate() {
-            let at = ((y + r.y as usize) * c.width + r.x as usize) * 3;
-            self.image[at..at + row].copy_from_slice(src);
-        }
+        c.paste_reference(&mut self.image, m.data_bytes()?, 3);
         Ok(())
     }
 

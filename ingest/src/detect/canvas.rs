@@ -145,6 +145,17 @@ impl Canvas {
         Ok(out)
     }
 
+    /// Copies `reference` (the reference frame's pixels, `channels` bytes each) into its
+    /// place in `canvas` (the canvas's pixels).
+    pub fn paste_reference(&self, canvas: &mut [u8], reference: &[u8], channels: usize) {
+        let r = self.reference_rect();
+        let row = self.ref_width * channels;
+        for (y, src) in reference.chunks_exact(row).enumerate() {
+            let at = ((y + r.y as usize) * self.width + r.x as usize) * channels;
+            canvas[at..at + row].copy_from_slice(src);
+        }
+    }
+
     /// The reference frame's part of a canvas image.
     pub fn crop(&self, image: &Mat) -> opencv::Result<Mat> {
         Mat::roi(image, self.reference_rect())?.try_clone()
@@ -215,6 +226,11 @@ mod tests {
         assert_eq!(*padded.at_2d::<u8>(1, 2).unwrap(), 1);
         let back = c.crop(&padded).unwrap();
         assert_eq!(back.data_bytes().unwrap(), img.data_bytes().unwrap());
+        let mut blank = vec![0u8; 7 * 4];
+        c.paste_reference(&mut blank, img.data_bytes().unwrap(), 1);
+        assert_eq!(blank[7 + 2..7 + 6], [1, 2, 3, 4]);
+        assert_eq!(blank[14 + 2..14 + 6], [5, 6, 7, 8]);
+        assert_eq!(blank.iter().filter(|&&v| v != 0).count(), 8);
         assert_eq!(Canvas::reference(4, 2).pad(&img).unwrap().cols(), 4);
     }
 }

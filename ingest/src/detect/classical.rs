@@ -317,7 +317,7 @@ impl ClassicalDetector {
         Ok(closed)
     }
 
-    /// Oriented boxes of the blobs of a foreground mask.
+    /// Oriented boxes of the blobs of a foreground mask, in the mask's (canvas) pixels.
     pub fn boxes(&self, frame: u32, mask: &Mat, valid: &Mat) -> opencv::Result<Vec<Detection>> {
         let mut contours = Vector::<Vector<Point>>::new();
         imgproc::find_contours(
