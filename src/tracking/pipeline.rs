@@ -123,8 +123,12 @@ pub fn track_detections(
             .collect();
         tracker.step(f as u32, f as f64 / fps, &o);
     }
-    let pieces: Vec<Piece> = link_fragments(
-        split_impossible_gaps(&tracker.finish_all(), &per_frame, fps, cfg),
+    let pieces: Vec<Piece> = take_over(
+        link_fragments(
+            split_impossible_gaps(&tracker.finish_all(), &per_frame, fps, cfg),
+            fps,
+            cfg,
+        ),
         fps,
         cfg,
     )
@@ -469,6 +473,75 @@ fn link_fragments(pieces: Vec<(usize, Piece)>, fps: f64, cfg: &TrackingConfig) -
     out
 }
 
+/// Pieces joined where one takes over from another: piece B starts while A runs, keeps
+/// within `duplicate_m` of it on `duplicate_share` of the frames both span (as the
+/// smoother places them; 3 frames at least), and runs on
+/// after A ends. That is one vehicle the online tracker followed twice for a while
+/// (each box going to one or the other, or a part of it and the whole) before it kept
+/// only the later track; two vehicles cannot drive that close for that long. The joined
+/// piece is A up to B's start, then B. Earliest takeovers first, so chains join up.
+fn take_over(mut pieces: Vec<Piece>, fps: f64, cfg: &TrackingConfig) -> Vec<Piece> {
+    let r2 = cfg.duplicate_m.powi(2);
+    let span = |p: &Piece| (p[0].0, p[p.len() - 1].0);
+    let known_of = |p: &Piece| known_positions(p, fps, &cfg.smoother);
+    let mut known: Vec<Vec<Vec2>> = pieces.iter().map(known_of).collect();
+    loop {
+        let mut first: Option<(u32, usize, usize)> = None;
+        for (a, pa) in pieces.iter().enumerate() {
+            if pa.is_empty() {
+                continue;
+            }
+            let (a0, a1) = span(pa);
+            for (b, pb) in pieces.iter().enumerate() {
+                if pb.is_empty() || a == b {
+                    continue;
+                }
+                let (b0, b1) = span(pb);
+                if !(a0 < b0 && b0 <= a1 && a1 < b1) {
+                    continue;
+                }
+                let (mut both, mut close) = (0usize, 0usize);
+                for f in b0..=a1 {
+                    let at = |k: usize, f0: u32| known[k].get((f - f0) as usize).copied();
+                    let (Some(qa), Some(qb)) = (at(a, a0), at(b, b0)) else {
+                        continue;
+                    };
+                    both += 1;
+                    if (qa - qb).norm_squared() <= r2 {
+                        close += 1;
+                    }
+                }
+                if both >= 3
+                    && close as f64 >= cfg.duplicate_share * both as f64
+                    && first.is_none_or(|(f, _, _)| b0 < f)
+                {
+                    first = Some((b0, a, b));
+                }
+            }
+        }
+        let Some((b0, a, b)) = first else {
+            return pieces.into_iter().filter(|p| !p.is_empty()).collect();
+        };
+        let tail = std::mem::take(&mut pieces[b]);
+        let head = &mut pieces[a];
+        head.retain(|(f, _)| *f < b0);
+        if let Some(&(last, _)) = head.last() {
+            head.extend((last + 1..b0).map(|f| (f, None)));
+        }
+        head.extend(tail);
+        known[a] = known_of(&pieces[a]);
+        known[b] = Vec::new();
+    }
+}
+
+/// Per frame of a piece's span, from its first frame, where the smoother puts it (empty
+/// for a piece never seen).
+fn known_positions(p: &Piece, fps: f64, cfg: &SmoothConfig) -> Vec<Vec2> {
+    smooth_track(TrackId(0), p, fps, cfg, None).map_or_else(Vec::new, |(_, points)| {
+        points.iter().map(|q| Vec2::new(q.x_m, q.y_m)).collect()
+    })
+}
+
 /// `run` backwards in time (frames counted down from its last one), so that the motion
 /// after a gap reads as the motion before it of a vehicle driving the other way.
 fn reversed(run: &[(u32, Option<TrackObservation>)]) -> Piece {
@@ -619,7 +692,7 @@ mod tests {
                 }
             }
             let ft = FinishedTrack { id: 1, frames };
-            split_impossible_gaps(&[ft.clone()], &per_frame, fps, &cfg).len()
+            split_impossible_gaps(std::slice::from_ref(&ft), &per_frame, fps, &cfg).len()
         };
         assert_eq!(run(6.0, 250), 1, "on ahead: one vehicle");
         assert_eq!(
@@ -743,18 +816,23 @@ mod tests {
         assert_eq!(tracked.tracks.len(), 3, "the part has a track of its own");
     }
 
-    #[test]
-    fn a_vehicle_lost_for_a_moment_is_one_track_but_the_next_one_is_not() {
-        let obs = |x: f64, length_m: f64| TrackObservation {
+    /// A car seen at (x, y) m driving along +x.
+    fn car_at(x: f64, y: f64, length_m: f64) -> TrackObservation {
+        TrackObservation {
             x_m: x,
-            y_m: 0.0,
+            y_m: y,
             length_m,
             width_m: 1.8,
             class: VehicleClass::Car,
             score: 0.8,
             whole: true,
             axis_rad: Some(0.0),
-        };
+        }
+    }
+
+    #[test]
+    fn a_vehicle_lost_for_a_moment_is_one_track_but_the_next_one_is_not() {
+        let obs = |x: f64, length_m: f64| car_at(x, 0.0, length_m);
         let fps = 30.0;
         // East at 8 m/s: seen in frames 0..60, lost for 10 frames, seen from 70 on.
         let run = |frames: std::ops::Range<u32>, x0: f64, length_m: f64| -> Piece {
@@ -791,5 +869,41 @@ mod tests {
             &cfg,
         );
         assert_eq!(same.len(), 2);
+    }
+
+    #[test]
+    fn a_track_that_takes_over_from_another_on_one_vehicle_continues_it() {
+        let obs = |x: f64, y: f64| car_at(x, y, 4.5);
+        let fps = 30.0;
+        let cfg = TrackingConfig::default();
+        // East at 8 m/s. Track A follows it over frames 0..100; B is born on it at 70
+        // (0.8 m ahead: the front part's box) and goes on to 150. In the overlap each
+        // frame's box went to one of them.
+        let x = |f: u32| 8.0 * f as f64 / fps;
+        let piece = |frames: std::ops::Range<u32>, keep: &dyn Fn(u32) -> bool, dx: f64, y: f64| {
+            frames
+                .map(|f| (f, keep(f).then(|| obs(x(f) + dx, y))))
+                .collect::<Piece>()
+        };
+        let a = piece(0..100, &|f| f < 70 || f % 2 == 0, 0.0, 0.0);
+        let b = piece(70..150, &|f| f >= 100 || f % 2 == 1, 0.8, 0.0);
+        let joined = take_over(vec![a.clone(), b.clone()], fps, &cfg);
+        assert_eq!(joined.len(), 1);
+        let j = &joined[0];
+        assert_eq!((j[0].0, j[j.len() - 1].0, j.len()), (0, 149, 150));
+        assert!(
+            j[..70].iter().zip(&a).all(|(p, q)| p == q),
+            "A up to B's start"
+        );
+        assert!(
+            j[70..].iter().zip(&b).all(|(p, q)| p == q),
+            "B from its start"
+        );
+        // A vehicle in the next lane (3.5 m over) is another one.
+        let beside = piece(70..150, &|f| f >= 100 || f % 2 == 1, 0.8, 3.5);
+        assert_eq!(take_over(vec![a.clone(), beside], fps, &cfg).len(), 2);
+        // A track born on A that ends before it is a duplicate, not a takeover.
+        let inside = piece(70..90, &|f| f % 2 == 1, 0.8, 0.0);
+        assert_eq!(take_over(vec![a, inside], fps, &cfg).len(), 2);
     }
 }
