@@ -35,6 +35,9 @@ pub struct TrackingConfig {
     /// frames or more, is that vehicle again and is dropped, m.
     pub duplicate_m: f64,
     pub duplicate_share: f64,
+    /// A piece takes over from another that it ran beside within this much across the
+    /// vehicle (and `duplicate_m`, or half the vehicle's length and 0.5 m, along it), m.
+    pub takeover_across_m: f64,
     /// Tracks that learn which way each lane drives travel at least this far, m.
     pub flow_min_travel_m: f64,
     /// A piece that starts at most this long after another ends, where that one would
@@ -61,6 +64,7 @@ impl Default for TrackingConfig {
             max_backward_m: 4.0,
             duplicate_m: 2.5,
             duplicate_share: 0.6,
+            takeover_across_m: 1.5,
             flow_min_travel_m: 20.0,
             link_max_gap_s: 1.0,
             link_m: 1.0,
@@ -474,17 +478,17 @@ fn link_fragments(pieces: Vec<(usize, Piece)>, fps: f64, cfg: &TrackingConfig) -
 }
 
 /// Pieces joined where one takes over from another: piece B starts while A runs, keeps
-/// within `duplicate_m` of it on `duplicate_share` of the frames both span (as the
-/// smoother places them; 3 frames at least), and runs on
+/// beside it on `duplicate_share` of the frames both span (as the smoother places them;
+/// 3 frames at least) — within `takeover_across_m` across A's heading and within
+/// `duplicate_m` or half the longer vehicle's length and 0.5 m along it — and runs on
 /// after A ends. That is one vehicle the online tracker followed twice for a while
 /// (each box going to one or the other, or a part of it and the whole) before it kept
 /// only the later track; two vehicles cannot drive that close for that long. The joined
 /// piece is A up to B's start, then B. Earliest takeovers first, so chains join up.
 fn take_over(mut pieces: Vec<Piece>, fps: f64, cfg: &TrackingConfig) -> Vec<Piece> {
-    let r2 = cfg.duplicate_m.powi(2);
     let span = |p: &Piece| (p[0].0, p[p.len() - 1].0);
     let known_of = |p: &Piece| known_positions(p, fps, &cfg.smoother);
-    let mut known: Vec<Vec<Vec2>> = pieces.iter().map(known_of).collect();
+    let mut known: Vec<(Vec<(Vec2, f64)>, f64)> = pieces.iter().map(known_of).collect();
     loop {
         let mut first: Option<(u32, usize, usize)> = None;
         for (a, pa) in pieces.iter().enumerate() {
@@ -500,14 +504,23 @@ fn take_over(mut pieces: Vec<Piece>, fps: f64, cfg: &TrackingConfig) -> Vec<Piec
                 if !(a0 < b0 && b0 <= a1 && a1 < b1) {
                     continue;
                 }
+                // Boxes of one vehicle differ along it by up to half its length (a part
+                // and the whole), barely across it (vehicles in the next lane do).
+                let length = known[a].1.max(known[b].1);
+                let along_max = cfg.duplicate_m.max(0.5 * length + 0.5);
                 let (mut both, mut close) = (0usize, 0usize);
                 for f in b0..=a1 {
-                    let at = |k: usize, f0: u32| known[k].get((f - f0) as usize).copied();
-                    let (Some(qa), Some(qb)) = (at(a, a0), at(b, b0)) else {
+                    let at = |k: usize, f0: u32| known[k].0.get((f - f0) as usize).copied();
+                    let (Some((qa, ha)), Some((qb, _))) = (at(a, a0), at(b, b0)) else {
                         continue;
                     };
                     both += 1;
-                    if (qa - qb).norm_squared() <= r2 {
+                    let d = qb - qa;
+                    let (along, across) = (
+                        d.x * ha.cos() + d.y * ha.sin(),
+                        -d.x * ha.sin() + d.y * ha.cos(),
+                    );
+                    if along.abs() <= along_max && across.abs() <= cfg.takeover_across_m {
                         close += 1;
                     }
                 }
@@ -530,16 +543,23 @@ fn take_over(mut pieces: Vec<Piece>, fps: f64, cfg: &TrackingConfig) -> Vec<Piec
         }
         head.extend(tail);
         known[a] = known_of(&pieces[a]);
-        known[b] = Vec::new();
+        known[b] = (Vec::new(), 0.0);
     }
 }
 
-/// Per frame of a piece's span, from its first frame, where the smoother puts it (empty
-/// for a piece never seen).
-fn known_positions(p: &Piece, fps: f64, cfg: &SmoothConfig) -> Vec<Vec2> {
-    smooth_track(TrackId(0), p, fps, cfg, None).map_or_else(Vec::new, |(_, points)| {
-        points.iter().map(|q| Vec2::new(q.x_m, q.y_m)).collect()
-    })
+/// Per frame of a piece's span, from its first frame, where the smoother puts it and its
+/// heading, with the vehicle's length (nothing for a piece never seen).
+fn known_positions(p: &Piece, fps: f64, cfg: &SmoothConfig) -> (Vec<(Vec2, f64)>, f64) {
+    smooth_track(TrackId(0), p, fps, cfg, None).map_or_else(
+        || (Vec::new(), 0.0),
+        |(track, points)| {
+            let at = points
+                .iter()
+                .map(|q| (Vec2::new(q.x_m, q.y_m), q.heading_rad))
+                .collect();
+            (at, track.length_m)
+        },
+    )
 }
 
 /// `run` backwards in time (frames counted down from its last one), so that the motion
@@ -902,6 +922,17 @@ mod tests {
         // A vehicle in the next lane (3.5 m over) is another one.
         let beside = piece(70..150, &|f| f >= 100 || f % 2 == 1, 0.8, 3.5);
         assert_eq!(take_over(vec![a.clone(), beside], fps, &cfg).len(), 2);
+        // 3.5 m along it: a part of a bus and the whole bus, but two cars of a queue.
+        let bus = |frames: std::ops::Range<u32>, keep: &dyn Fn(u32) -> bool, dx: f64| {
+            frames
+                .map(|f| (f, keep(f).then(|| car_at(x(f) + dx, 0.0, 12.0))))
+                .collect::<Piece>()
+        };
+        let bus_a = bus(0..100, &|f| f < 70 || f % 2 == 0, 0.0);
+        let bus_b = bus(70..150, &|f| f >= 100 || f % 2 == 1, 3.5);
+        assert_eq!(take_over(vec![bus_a, bus_b], fps, &cfg).len(), 1);
+        let ahead = piece(70..150, &|f| f >= 100 || f % 2 == 1, 3.5, 0.0);
+        assert_eq!(take_over(vec![a.clone(), ahead], fps, &cfg).len(), 2);
         // A track born on A that ends before it is a duplicate, not a takeover.
         let inside = piece(70..90, &|f| f % 2 == 1, 0.8, 0.0);
         assert_eq!(take_over(vec![a, inside], fps, &cfg).len(), 2);
