@@ -477,18 +477,23 @@ fn link_fragments(pieces: Vec<(usize, Piece)>, fps: f64, cfg: &TrackingConfig) -
     out
 }
 
+/// No vehicle of ours is wider, m (boxes wider are vehicles merged side by side).
+const MAX_VEHICLE_WIDTH_M: f64 = 2.8;
+
 /// Pieces joined where one takes over from another: piece B starts while A runs, keeps
 /// beside it on `duplicate_share` of the frames both span (as the smoother places them;
-/// 3 frames at least) — within `takeover_across_m` across A's heading and within
-/// `duplicate_m` or half the longer vehicle's length and 0.5 m along it — and runs on
+/// 3 frames at least) — within `takeover_across_m` across A's heading, and along it
+/// within `duplicate_m` or half the sum of the two lengths and 0.5 m (boxes of two
+/// parts of one vehicle touch or overlap; queued vehicles keep gaps of 1.8 m or more) —
+/// and runs on
 /// after A ends. That is one vehicle the online tracker followed twice for a while
 /// (each box going to one or the other, or a part of it and the whole) before it kept
 /// only the later track; two vehicles cannot drive that close for that long. The joined
 /// piece is A up to B's start, then B. Earliest takeovers first, so chains join up.
 fn take_over(mut pieces: Vec<Piece>, fps: f64, cfg: &TrackingConfig) -> Vec<Piece> {
     let span = |p: &Piece| (p[0].0, p[p.len() - 1].0);
-    let known_of = |p: &Piece| known_positions(p, fps, &cfg.smoother);
-    let mut known: Vec<(Vec<(Vec2, f64)>, f64)> = pieces.iter().map(known_of).collect();
+    let known_of = |p: &Piece| known_positions(p, fps, &cfg.smoother, MAX_VEHICLE_WIDTH_M);
+    let mut known: Vec<(Vec<(Vec2, f64)>, Option<f64>)> = pieces.iter().map(known_of).collect();
     loop {
         let mut first: Option<(u32, usize, usize)> = None;
         for (a, pa) in pieces.iter().enumerate() {
@@ -506,8 +511,10 @@ fn take_over(mut pieces: Vec<Piece>, fps: f64, cfg: &TrackingConfig) -> Vec<Piec
                 }
                 // Boxes of one vehicle differ along it by up to half its length (a part
                 // and the whole), barely across it (vehicles in the next lane do).
-                let length = known[a].1.max(known[b].1);
-                let along_max = cfg.duplicate_m.max(0.5 * length + 0.5);
+                let along_max = match (known[a].1, known[b].1) {
+                    (Some(la), Some(lb)) => cfg.duplicate_m.max(0.5 * (la + lb) + 0.5),
+                    _ => cfg.duplicate_m,
+                };
                 let (mut both, mut close) = (0usize, 0usize);
                 for f in b0..=a1 {
                     let at = |k: usize, f0: u32| known[k].0.get((f - f0) as usize).copied();
@@ -543,21 +550,27 @@ fn take_over(mut pieces: Vec<Piece>, fps: f64, cfg: &TrackingConfig) -> Vec<Piec
         }
         head.extend(tail);
         known[a] = known_of(&pieces[a]);
-        known[b] = (Vec::new(), 0.0);
+        known[b] = (Vec::new(), None);
     }
 }
 
 /// Per frame of a piece's span, from its first frame, where the smoother puts it and its
-/// heading, with the vehicle's length (nothing for a piece never seen).
-fn known_positions(p: &Piece, fps: f64, cfg: &SmoothConfig) -> (Vec<(Vec2, f64)>, f64) {
+/// heading; and the vehicle's length, unless its boxes are wider than any vehicle (it is
+/// two merged, and so is the length). Nothing for a piece never seen.
+fn known_positions(
+    p: &Piece,
+    fps: f64,
+    cfg: &SmoothConfig,
+    max_width_m: f64,
+) -> (Vec<(Vec2, f64)>, Option<f64>) {
     smooth_track(TrackId(0), p, fps, cfg, None).map_or_else(
-        || (Vec::new(), 0.0),
+        || (Vec::new(), None),
         |(track, points)| {
             let at = points
                 .iter()
                 .map(|q| (Vec2::new(q.x_m, q.y_m), q.heading_rad))
                 .collect();
-            (at, track.length_m)
+            (at, (track.width_m <= max_width_m).then_some(track.length_m))
         },
     )
 }
@@ -922,17 +935,41 @@ mod tests {
         // A vehicle in the next lane (3.5 m over) is another one.
         let beside = piece(70..150, &|f| f >= 100 || f % 2 == 1, 0.8, 3.5);
         assert_eq!(take_over(vec![a.clone(), beside], fps, &cfg).len(), 2);
-        // 3.5 m along it: a part of a bus and the whole bus, but two cars of a queue.
-        let bus = |frames: std::ops::Range<u32>, keep: &dyn Fn(u32) -> bool, dx: f64| {
+        // Along it, boxes of one vehicle touch or overlap: the 6 m and 4 m parts of a bus
+        // 4.5 m apart are one vehicle; 6.3 m apart, two cars of a queue (1.8 m between them) are
+        // two, and so is a box of two vehicles merged side by side (3.2 m wide) 4 m
+        // ahead, however long.
+        let sized = |frames: std::ops::Range<u32>, first: bool, dx: f64, l: f64, w: f64| {
             frames
-                .map(|f| (f, keep(f).then(|| car_at(x(f) + dx, 0.0, 12.0))))
+                .map(|f| {
+                    let seen = if first {
+                        f < 70 || f % 2 == 0
+                    } else {
+                        f >= 100 || f % 2 == 1
+                    };
+                    let o = TrackObservation {
+                        width_m: w,
+                        ..car_at(x(f) + dx, 0.0, l)
+                    };
+                    (f, seen.then_some(o))
+                })
                 .collect::<Piece>()
         };
-        let bus_a = bus(0..100, &|f| f < 70 || f % 2 == 0, 0.0);
-        let bus_b = bus(70..150, &|f| f >= 100 || f % 2 == 1, 3.5);
-        assert_eq!(take_over(vec![bus_a, bus_b], fps, &cfg).len(), 1);
-        let ahead = piece(70..150, &|f| f >= 100 || f % 2 == 1, 3.5, 0.0);
-        assert_eq!(take_over(vec![a.clone(), ahead], fps, &cfg).len(), 2);
+        let parts = vec![
+            sized(0..100, true, 0.0, 6.0, 2.5),
+            sized(70..150, false, 4.5, 4.0, 2.5),
+        ];
+        assert_eq!(take_over(parts, fps, &cfg).len(), 1);
+        let queue = vec![
+            sized(0..100, true, 0.0, 4.5, 1.8),
+            sized(70..150, false, 6.3, 4.5, 1.8),
+        ];
+        assert_eq!(take_over(queue, fps, &cfg).len(), 2);
+        let merged = vec![
+            sized(0..100, true, 0.0, 4.5, 1.8),
+            sized(70..150, false, 4.0, 9.0, 3.2),
+        ];
+        assert_eq!(take_over(merged, fps, &cfg).len(), 2);
         // A track born on A that ends before it is a duplicate, not a takeover.
         let inside = piece(70..90, &|f| f % 2 == 1, 0.8, 0.0);
         assert_eq!(take_over(vec![a, inside], fps, &cfg).len(), 2);
