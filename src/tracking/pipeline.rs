@@ -493,7 +493,7 @@ const MAX_VEHICLE_WIDTH_M: f64 = 2.8;
 fn take_over(mut pieces: Vec<Piece>, fps: f64, cfg: &TrackingConfig) -> Vec<Piece> {
     let span = |p: &Piece| (p[0].0, p[p.len() - 1].0);
     let known_of = |p: &Piece| known_positions(p, fps, &cfg.smoother, MAX_VEHICLE_WIDTH_M);
-    let mut known: Vec<(Vec<(Vec2, f64)>, Option<f64>)> = pieces.iter().map(known_of).collect();
+    let mut known: Vec<Placed> = pieces.iter().map(known_of).collect();
     loop {
         let mut first: Option<(u32, usize, usize)> = None;
         for (a, pa) in pieces.iter().enumerate() {
@@ -511,13 +511,13 @@ fn take_over(mut pieces: Vec<Piece>, fps: f64, cfg: &TrackingConfig) -> Vec<Piec
                 }
                 // Boxes of one vehicle differ along it by up to half its length (a part
                 // and the whole), barely across it (vehicles in the next lane do).
-                let along_max = match (known[a].1, known[b].1) {
+                let along_max = match (known[a].length_m, known[b].length_m) {
                     (Some(la), Some(lb)) => cfg.duplicate_m.max(0.5 * (la + lb) + 0.5),
                     _ => cfg.duplicate_m,
                 };
                 let (mut both, mut close) = (0usize, 0usize);
                 for f in b0..=a1 {
-                    let at = |k: usize, f0: u32| known[k].0.get((f - f0) as usize).copied();
+                    let at = |k: usize, f0: u32| known[k].at.get((f - f0) as usize).copied();
                     let (Some((qa, ha)), Some((qb, _))) = (at(a, a0), at(b, b0)) else {
                         continue;
                     };
@@ -550,29 +550,31 @@ fn take_over(mut pieces: Vec<Piece>, fps: f64, cfg: &TrackingConfig) -> Vec<Piec
         }
         head.extend(tail);
         known[a] = known_of(&pieces[a]);
-        known[b] = (Vec::new(), None);
+        known[b] = Placed::default();
     }
 }
 
-/// Per frame of a piece's span, from its first frame, where the smoother puts it and its
-/// heading; and the vehicle's length, unless its boxes are wider than any vehicle (it is
-/// two merged, and so is the length). Nothing for a piece never seen.
-fn known_positions(
-    p: &Piece,
-    fps: f64,
-    cfg: &SmoothConfig,
-    max_width_m: f64,
-) -> (Vec<(Vec2, f64)>, Option<f64>) {
-    smooth_track(TrackId(0), p, fps, cfg, None).map_or_else(
-        || (Vec::new(), None),
-        |(track, points)| {
-            let at = points
+/// Where the smoother puts a piece.
+#[derive(Default)]
+struct Placed {
+    /// Per frame of the piece's span, from its first frame: position and heading.
+    at: Vec<(Vec2, f64)>,
+    /// The vehicle's length, unless its boxes are wider than any vehicle (it is two
+    /// merged, and so is the length).
+    length_m: Option<f64>,
+}
+
+/// Where the smoother puts piece `p` (nothing for a piece never seen).
+fn known_positions(p: &Piece, fps: f64, cfg: &SmoothConfig, max_width_m: f64) -> Placed {
+    smooth_track(TrackId(0), p, fps, cfg, None).map_or_else(Placed::default, |(track, points)| {
+        Placed {
+            at: points
                 .iter()
                 .map(|q| (Vec2::new(q.x_m, q.y_m), q.heading_rad))
-                .collect();
-            (at, (track.width_m <= max_width_m).then_some(track.length_m))
-        },
-    )
+                .collect(),
+            length_m: (track.width_m <= max_width_m).then_some(track.length_m),
+        }
+    })
 }
 
 /// `run` backwards in time (frames counted down from its last one), so that the motion
