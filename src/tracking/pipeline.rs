@@ -623,6 +623,7 @@ mod tests {
     use super::*;
     use crate::tracking::mot::evaluate;
     use crate::tracking::simulate::{DetectorNoise, detections_from_truth};
+    use crate::tracking::smooth::tests::ob;
     use crate::truth::TrackRow;
     use crate::types::VehicleClass;
 
@@ -851,23 +852,9 @@ mod tests {
         assert_eq!(tracked.tracks.len(), 3, "the part has a track of its own");
     }
 
-    /// A car seen at (x, y) m driving along +x.
-    fn car_at(x: f64, y: f64, length_m: f64) -> TrackObservation {
-        TrackObservation {
-            x_m: x,
-            y_m: y,
-            length_m,
-            width_m: 1.8,
-            class: VehicleClass::Car,
-            score: 0.8,
-            whole: true,
-            axis_rad: Some(0.0),
-        }
-    }
-
     #[test]
     fn a_vehicle_lost_for_a_moment_is_one_track_but_the_next_one_is_not() {
-        let obs = |x: f64, length_m: f64| car_at(x, 0.0, length_m);
+        let obs = |x: f64, length_m: f64| ob(x, 0.0, length_m);
         let fps = 30.0;
         // East at 8 m/s: seen in frames 0..60, lost for 10 frames, seen from 70 on.
         let run = |frames: std::ops::Range<u32>, x0: f64, length_m: f64| -> Piece {
@@ -908,7 +895,7 @@ mod tests {
 
     #[test]
     fn a_track_that_takes_over_from_another_on_one_vehicle_continues_it() {
-        let obs = |x: f64, y: f64| car_at(x, y, 4.5);
+        let obs = |x: f64, y: f64| ob(x, y, 4.5);
         let fps = 30.0;
         let cfg = TrackingConfig::default();
         // East at 8 m/s. Track A follows it over frames 0..100; B is born on it at 70
@@ -951,7 +938,7 @@ mod tests {
                     };
                     let o = TrackObservation {
                         width_m: w,
-                        ..car_at(x(f) + dx, 0.0, l)
+                        ..ob(x(f) + dx, 0.0, l)
                     };
                     (f, seen.then_some(o))
                 })

@@ -377,11 +377,12 @@ fn vote_class(seen: &[&TrackObservation]) -> VehicleClass {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::rng::SimRng;
 
-    fn ob(x: f64, y: f64, length_m: f64) -> TrackObservation {
+    /// A car seen at (x, y) m, its axis along x.
+    pub(in crate::tracking) fn ob(x: f64, y: f64, length_m: f64) -> TrackObservation {
         TrackObservation {
             x_m: x,
             y_m: y,
