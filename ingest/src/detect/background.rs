@@ -1,5 +1,6 @@
-//! The empty-road background of a recording, in reference-frame pixels, from stabilized
-//! samples spread over the whole video.
+//! The empty-road background of a recording, from stabilized samples spread over the
+//! whole video, on the canvas that covers every frame ([`super::canvas`]; the reference
+//! frame itself when built with [`BackgroundBuilder::build`]).
 //!
 //! A per-pixel temporal median is the start: anything moving is gone from it. A vehicle
 //! that waits most of the recording at a red light is not, so every pixel also looks for
@@ -8,8 +9,10 @@
 //! the one that continues the surrounding background across the region's border is the
 //! road: a vehicle (or its shadow) breaks that continuity, the road does not.
 //!
-//! Samples are stored whole (BGR, `(0, 0, 0)` = outside the frame at that moment), so
-//! memory is `samples × width × height × 3` bytes: 60 samples of 1080p are 370 MB.
+//! Samples are kept as the frames were decoded until the canvas is known (the end of
+//! the stabilization pass), then warped onto it one by one (BGR, `(0, 0, 0)` = outside
+//! the frame at that moment), so memory is about `samples × width × height × 3` bytes:
+//! 60 samples of 1080p are 370 MB.
 
 use super::canvas::Canvas;
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};

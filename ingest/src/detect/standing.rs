@@ -7,7 +7,8 @@
 //! vehicle is born mid-road, away from the frame's border, where the background is not
 //! the road, and then moves off along its axis. Before that moment it stood where it was
 //! born, back to the last frame in which something else was detected on that spot (the
-//! vehicle itself arriving, or whatever drove there before it).
+//! vehicle itself arriving, or whatever drove there before it), or that showed less
+//! than half of the spot (a drifting drone).
 //!
 //! [`backfill`] adds those boxes to the detections of the recording. It works on the
 //! detections alone plus one test of the background per candidate, so it runs after
