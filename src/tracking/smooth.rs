@@ -510,26 +510,39 @@ pub(super) mod tests {
         assert!(heading_at(None, 25).abs() < 0.1);
     }
 
+    /// `n` frames of a vehicle driving east at `mps`, seen every frame: `box_at(frame,
+    /// x)` with x its true position plus 0.1 m of noise (seeded).
+    fn noisy_drive(
+        n: u32,
+        mps: f64,
+        fps: f64,
+        seed: u64,
+        box_at: impl Fn(u32, f64) -> TrackObservation,
+    ) -> Vec<(u32, Option<TrackObservation>)> {
+        let mut rng = SimRng::new(seed);
+        (0..n)
+            .map(|f| {
+                let x = mps * f as f64 / fps + rng.gauss(0.0, 0.1);
+                (f, Some(box_at(f, x)))
+            })
+            .collect()
+    }
+
     #[test]
     fn boxes_completed_at_the_border_count_by_their_misfit() {
         let fps = 30.0;
-        let mut rng = SimRng::new(9);
         // A 6 m van drives east at 8 m/s out of the frame: in its last 40 frames the
         // border cuts it, and the boxes completed to a car's 4.6 m sit 0.7 m behind.
-        let frames: Vec<(u32, Option<TrackObservation>)> = (0..120u32)
-            .map(|f| {
-                let x = 8.0 * f as f64 / fps + rng.gauss(0.0, 0.1);
-                let o = if f >= 80 {
-                    TrackObservation {
-                        whole: false,
-                        ..ob(x - 0.7, 0.0, 4.6)
-                    }
-                } else {
-                    ob(x, 0.0, 6.0)
-                };
-                (f, Some(o))
-            })
-            .collect();
+        let frames = noisy_drive(120, 8.0, fps, 9, |f, x| {
+            if f >= 80 {
+                TrackObservation {
+                    whole: false,
+                    ..ob(x - 0.7, 0.0, 4.6)
+                }
+            } else {
+                ob(x, 0.0, 6.0)
+            }
+        });
         let (_, pts) =
             smooth_track(TrackId(1), &frames, fps, &SmoothConfig::default(), None).unwrap();
         let tail: Vec<f64> = pts[80..]
@@ -546,20 +559,13 @@ pub(super) mod tests {
     #[test]
     fn boxes_of_a_part_of_the_vehicle_barely_pull_the_track() {
         let fps = 30.0;
-        let mut rng = SimRng::new(8);
         // 10 m/s east; every third box shows only the front half of the car (its centre
         // 1.1 m ahead), every seventh one the car merged with the one ahead.
-        let frames: Vec<(u32, Option<TrackObservation>)> = (0..150u32)
-            .map(|f| {
-                let x = 10.0 * f as f64 / fps + rng.gauss(0.0, 0.1);
-                let o = match (f % 3, f % 7) {
-                    (0, _) => ob(x + 1.1, 0.0, 2.3),
-                    (_, 0) => ob(x + 3.0, 0.0, 10.6),
-                    _ => ob(x, 0.0, 4.5),
-                };
-                (f, Some(o))
-            })
-            .collect();
+        let frames = noisy_drive(150, 10.0, fps, 8, |f, x| match (f % 3, f % 7) {
+            (0, _) => ob(x + 1.1, 0.0, 2.3),
+            (_, 0) => ob(x + 3.0, 0.0, 10.6),
+            _ => ob(x, 0.0, 4.5),
+        });
         let rmse = |cfg: &SmoothConfig| {
             let (_, pts) = smooth_track(TrackId(1), &frames, fps, cfg, None).unwrap();
             let e: f64 = pts
