@@ -36,7 +36,8 @@ pub struct TrackingConfig {
     pub duplicate_m: f64,
     pub duplicate_share: f64,
     /// A piece takes over from another that it ran beside within this much across the
-    /// vehicle (and `duplicate_m`, or half the vehicle's length and 0.5 m, along it), m.
+    /// vehicle (and along it within `duplicate_m`, or half the sum of the two lengths
+    /// and 0.5 m), m.
     pub takeover_across_m: f64,
     /// Tracks that learn which way each lane drives travel at least this far, m.
     pub flow_min_travel_m: f64,
