@@ -69,6 +69,9 @@ pub fn fold_axis(angle_rad: f64) -> f64 {
     a
 }
 
+/// No vehicle is wider, m: a box wider than this is vehicles side by side, merged.
+pub const MAX_VEHICLE_WIDTH_M: f64 = 2.8;
+
 /// The typical footprint (length, width) of a class, m: what completes a box cut by the
 /// image border, and what the size classifier compares with.
 pub fn typical_size_m(class: VehicleClass) -> (f64, f64) {

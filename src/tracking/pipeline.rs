@@ -4,7 +4,7 @@
 use super::smooth::{FlowField, SmoothConfig, TrackObservation, smooth_track};
 use super::tracker::{FinishedTrack, Observation, Tracker, TrackerConfig};
 use crate::dataset::{Track, TrackPoint};
-use crate::detection::Detection;
+use crate::detection::{Detection, MAX_VEHICLE_WIDTH_M};
 use crate::geometry::{Vec2, WorldFromRef};
 use crate::types::TrackId;
 
@@ -477,9 +477,6 @@ fn link_fragments(pieces: Vec<(usize, Piece)>, fps: f64, cfg: &TrackingConfig) -
     }
     out
 }
-
-/// No vehicle of ours is wider, m (boxes wider are vehicles merged side by side).
-const MAX_VEHICLE_WIDTH_M: f64 = 2.8;
 
 /// Pieces joined where one takes over from another: piece B starts while A runs, keeps
 /// beside it on `duplicate_share` of the frames both span (as the smoother places them;

@@ -12,7 +12,9 @@ use crate::cvmat::{disk, mat_from_slice, morph};
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
-use urbanflow::detection::{Detection, class_from_size, fold_axis, typical_size_m};
+use urbanflow::detection::{
+    Detection, MAX_VEHICLE_WIDTH_M, class_from_size, fold_axis, typical_size_m,
+};
 use urbanflow::geometry::{Homography, Vec2, unit};
 use urbanflow::types::VehicleClass;
 
@@ -394,7 +396,7 @@ impl ClassicalDetector {
                         .map(|p| Point::new(p.x as i32, p.y as i32))
                         .collect();
                     let u = blob_box(&all)?;
-                    if u.length * k > 13.0 || u.width * k > 2.8 {
+                    if u.length * k > 13.0 || u.width * k > MAX_VEHICLE_WIDTH_M {
                         continue;
                     }
                     let along = unit(u.axis);
