@@ -216,9 +216,14 @@ impl FlowField {
     /// along it (not the crossing traffic, nor the opposite lane beside it). `None` when
     /// too few vehicles drove there.
     pub fn along(&self, x: f64, y: f64, axis: f64) -> Option<f64> {
+        self.along_within(x, y, axis, 20.0)
+    }
+
+    /// [`Self::along`] over the cells up to `reach_m` ahead and behind.
+    pub fn along_within(&self, x: f64, y: f64, axis: f64, reach_m: f64) -> Option<f64> {
         let u = Vector2::new(axis.cos(), axis.sin());
         let (mut sum, mut n) = (0.0, 0u32);
-        let steps = (20.0 / self.cell_m).round() as i64;
+        let steps = (reach_m / self.cell_m).round() as i64;
         let mut seen = std::collections::HashSet::new();
         for k in -steps..=steps {
             let p = Vector2::new(x, y) + u * (k as f64 * self.cell_m);
@@ -325,8 +330,24 @@ fn headings(
         let to_centre = (-mid.y).atan2(-mid.x);
         // A track that drove against the lane's traffic before it stopped was a box
         // jumping about (a queue's merged and cut boxes), not a vehicle that will reverse.
+        // It drove against the traffic where it drove, too, for most of the way: a
+        // vehicle turning in the junction box may stop on a line that more of the
+        // oncoming traffic drives, after its own lane led it there.
         let against = |h: f64| lane.is_some_and(|l| wrap_angle(h - l).abs() > FRAC_PI_2);
-        let held = if i > 0 && against(out[i - 1]) {
+        let drove_against = |end: usize| {
+            let Some(f) = flow else { return false };
+            let (mut with, mut opposite) = (0, 0);
+            for at in (0..=end).rev().step_by(half) {
+                let Some(h) = dir[at] else { continue };
+                match f.along_within(pos[at].x, pos[at].y, h, 3.0) {
+                    Some(l) if wrap_angle(l - h).abs() > FRAC_PI_2 => opposite += 1,
+                    Some(_) => with += 1,
+                    None => {}
+                }
+            }
+            opposite > with
+        };
+        let held = if i > 0 && against(out[i - 1]) && drove_against(i - 1) {
             lane
         } else if i > 0 {
             Some(out[i - 1])
@@ -508,6 +529,31 @@ pub(super) mod tests {
         assert!((heading_at(Some(&west), 25).abs() - PI).abs() < 0.1);
         // With no lane known, the heading before the stop holds.
         assert!(heading_at(None, 25).abs() < 0.1);
+    }
+
+    #[test]
+    fn a_vehicle_that_drove_with_its_lane_keeps_its_heading_where_oncoming_traffic_drives() {
+        let fps = 10.0;
+        let cfg = SmoothConfig::default();
+        // 7 s east at 4 m/s down its lane, then 3 s standing in the junction box.
+        let mut frames = Vec::new();
+        for f in 0..100u32 {
+            let x = -26.0 + 0.4 * f.min(70) as f64;
+            frames.push((f, Some(ob(x, 0.0, 4.5))));
+        }
+        // Its lane drives east up to the box; more traffic drives west through the box.
+        let mut flow = FlowField::new(1.0);
+        for k in -40..40 {
+            for _ in 0..if k < 0 { 1 } else { 3 } {
+                flow.add(k as f64 + 0.5, 0.5, if k < 0 { 0.0 } else { PI });
+            }
+        }
+        let track = smooth_track(TrackId(1), &frames, fps, &cfg, Some(&flow)).unwrap();
+        assert!(
+            track.1[90].heading_rad.abs() < 0.1,
+            "{}",
+            track.1[90].heading_rad
+        );
     }
 
     /// `n` frames of a vehicle driving east at `mps`, seen every frame: `box_at(frame,

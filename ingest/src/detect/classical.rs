@@ -30,6 +30,12 @@ pub struct ClassicalConfig {
     /// ...with the channels' ratios this close together (shadows keep the road's hue;
     /// the codec's chroma sub-sampling blurs hue at edges, hence the slack).
     pub shadow_spread: f32,
+    /// A blob of shadow-like pixels this large or larger, with less than
+    /// `dark_max_fg_share` of foreground in it or touching it, is a dark vehicle (a
+    /// black car on dark asphalt has a shadow's ratio; a shadow always touches the
+    /// vehicle that casts it), m².
+    pub dark_min_area_m2: f64,
+    pub dark_max_fg_share: f64,
     /// The optics' and codec's blur widen a blob by this much on each side of the
     /// vehicle, px; boxes are shrunk by it.
     pub edge_spread_px: f64,
@@ -59,6 +65,8 @@ impl ClassicalConfig {
             fg_levels: 20,
             shadow_ratio: (0.38, 0.64),
             shadow_spread: 0.12,
+            dark_min_area_m2: 3.0,
+            dark_max_fg_share: 0.5,
             edge_spread_px: 1.2,
             ghost_levels: 12.0,
             min_area_m2: 1.2,
@@ -86,6 +94,50 @@ pub struct ClassicalDetector {
     road: Option<Vec<u8>>,
     open_kernel: Mat,
     close_kernel: Mat,
+}
+
+/// In the foreground's first pass, a pixel darkened evenly (a shadow or a dark vehicle).
+const SHADOW_LIKE: u8 = 128;
+
+/// The dark vehicles among the shadow-like blobs (255 in the mask returned): a blob of
+/// the union of `vehicles` and `shadow_like` holding at least `min_area_px` shadow-like
+/// pixels and less than `max_fg_share` of vehicle pixels. A shadow touches the vehicle
+/// that casts it, which is most of their union (a car's shadow adds a quarter to its
+/// area, a truck's half); a black car on dark asphalt reads as a shadow, its own shadow
+/// with it, and nothing else is there.
+fn dark_vehicles(
+    vehicles: &Mat,
+    shadow_like: &Mat,
+    min_area_px: usize,
+    max_fg_share: f64,
+) -> opencv::Result<Mat> {
+    let mut union = Mat::default();
+    core::bitwise_or(vehicles, shadow_like, &mut union, &core::no_array())?;
+    let mut labels = Mat::default();
+    let n = imgproc::connected_components(&union, &mut labels, 8, core::CV_32S)? as usize;
+    let (fg, dark) = (vehicles.data_bytes()?, shadow_like.data_bytes()?);
+    let label: &[i32] = labels.data_typed()?;
+    let (mut n_fg, mut n_dark) = (vec![0usize; n], vec![0usize; n]);
+    for (p, &l) in label.iter().enumerate() {
+        let l = l as usize;
+        if fg[p] != 0 {
+            n_fg[l] += 1;
+        } else if dark[p] != 0 {
+            n_dark[l] += 1;
+        }
+    }
+    let keep: Vec<bool> = (0..n)
+        .map(|l| {
+            l != 0
+                && n_dark[l] >= min_area_px
+                && (n_fg[l] as f64) < max_fg_share * (n_fg[l] + n_dark[l]) as f64
+        })
+        .collect();
+    let mask: Vec<u8> = label
+        .iter()
+        .map(|&l| if keep[l as usize] { 255 } else { 0 })
+        .collect();
+    mat_from_slice(&mask, 1, vehicles.rows() as usize)
 }
 
 /// A blob: its box, its border points, and its contour while it is one piece.
@@ -250,6 +302,7 @@ impl ClassicalDetector {
     fn foreground_with_gain(&self, warped: &Mat, valid: &Mat, gain: f32) -> opencv::Result<Mat> {
         let w = warped.data_bytes()?;
         let v = valid.data_bytes()?;
+        // 255: foreground; SHADOW_LIKE: darkened evenly, a shadow or a dark vehicle.
         let mut fg = vec![0u8; v.len()];
         let cfg = &self.cfg;
         let bg = &self.background;
@@ -284,9 +337,6 @@ impl ClassicalDetector {
                 let shadow = r >= cfg.shadow_ratio.0
                     && r <= cfg.shadow_ratio.1
                     && rmax - rmin <= cfg.shadow_spread;
-                if shadow {
-                    continue;
-                }
                 // A ghost: the road showing where the background holds a vehicle no
                 // road was seen under (it has left), by the local road colour or the
                 // typical one (which markings and stains around do not pull).
@@ -302,6 +352,22 @@ impl ClassicalDetector {
                         to_road <= cfg.ghost_levels && bg_to_road > bg_far
                     })
                 };
+                if shadow {
+                    // Darker than the road itself, too (not the road coming back where
+                    // the background holds something brighter): its typical colour, which
+                    // a vehicle standing beside does not pull, else the local one.
+                    let at = p * 3..p * 3 + 3;
+                    let on_road = road_typical
+                        .get(at.clone())
+                        .filter(|rc| rc[0] != 0)
+                        .or_else(|| road_colour.get(at).filter(|rc| rc[0] != 0));
+                    if on_road.is_none_or(|rc| {
+                        (0..3).all(|c| px[c] as f32 <= cfg.shadow_ratio.1 * rc[c] as f32 * gain)
+                    }) {
+                        *o = SHADOW_LIKE;
+                    }
+                    continue;
+                }
                 let far = cfg.fg_levels as f32;
                 if ghost_by(road_colour, 2.0 * far) || ghost_by(road_typical, 3.0 * far) {
                     continue;
@@ -313,10 +379,31 @@ impl ClassicalDetector {
             s.spawn(|| classify(0, a));
             classify(half, b);
         });
-        let raw = mat_from_slice(&fg, 1, self.size.height as usize)?;
-        let opened = morph(&raw, imgproc::MORPH_OPEN, &self.open_kernel)?;
-        let closed = morph(&opened, imgproc::MORPH_CLOSE, &self.close_kernel)?;
-        Ok(closed)
+        let rows = self.size.height as usize;
+        let only = |value: u8| -> opencv::Result<Mat> {
+            let m: Vec<u8> = fg
+                .iter()
+                .map(|&x| if x == value { 255 } else { 0 })
+                .collect();
+            let opened = morph(
+                &mat_from_slice(&m, 1, rows)?,
+                imgproc::MORPH_OPEN,
+                &self.open_kernel,
+            )?;
+            morph(&opened, imgproc::MORPH_CLOSE, &self.close_kernel)
+        };
+        let vehicles = only(255)?;
+        let shadow_like = only(SHADOW_LIKE)?;
+        let k2 = cfg.m_per_px * cfg.m_per_px;
+        let dark = dark_vehicles(
+            &vehicles,
+            &shadow_like,
+            (cfg.dark_min_area_m2 / k2) as usize,
+            cfg.dark_max_fg_share,
+        )?;
+        let mut out = Mat::default();
+        core::bitwise_or(&vehicles, &dark, &mut out, &core::no_array())?;
+        Ok(out)
     }
 
     /// Oriented boxes of the blobs of a foreground mask, in the mask's (canvas) pixels.
@@ -735,6 +822,51 @@ mod tests {
 
     fn all_valid() -> Mat {
         Mat::new_size_with_default(Size::new(W, H), core::CV_8UC1, Scalar::all(255.0)).unwrap()
+    }
+
+    #[test]
+    fn a_black_car_that_reads_as_a_shadow_is_a_vehicle_and_a_shadow_is_not() {
+        // Dark asphalt (80); a black car (32: 0.4 of the road, a shadow's ratio) and a
+        // white one, each with its shadow (40: the road halved) towards the lower right.
+        let bg = background(
+            vec![80; (W * H * 3) as usize],
+            vec![80; (W * H * 3) as usize],
+        );
+        let mut frame =
+            Mat::new_size_with_default(Size::new(W, H), core::CV_8UC3, Scalar::all(80.0)).unwrap();
+        for (x, colour) in [(20, 32.0), (120, 235.0)] {
+            for (dx, dy, c) in [(5, 4, 40.0), (0, 0, colour)] {
+                imgproc::rectangle(
+                    &mut frame,
+                    Rect::new(x + dx, 40 + dy, 46, 18),
+                    Scalar::all(c),
+                    -1,
+                    imgproc::LINE_8,
+                    0,
+                )
+                .unwrap();
+            }
+        }
+        let found_with = |cfg: ClassicalConfig| {
+            let d = ClassicalDetector::new(&bg, None, cfg).unwrap();
+            let fg = d.foreground(&frame, &all_valid()).unwrap();
+            let mut found = d.boxes(0, &fg, &all_valid()).unwrap();
+            found.sort_by(|a, b| a.x_ref_px.total_cmp(&b.x_ref_px));
+            found
+        };
+        let found = found_with(ClassicalConfig::new(0.1));
+        assert_eq!(found.len(), 2, "{found:?}");
+        // The black car's box holds its shadow (it is as dark); the white car's does not.
+        assert!((found[0].x_ref_px - 45.5).abs() < 3.5, "{:?}", found[0]);
+        assert!(found[0].length_px < 53.0, "{:?}", found[0]);
+        assert!((found[1].x_ref_px - 143.0).abs() < 1.5, "{:?}", found[1]);
+        assert!((found[1].length_px - 46.0).abs() < 2.5, "{:?}", found[1]);
+        // Without the rule the black car is lost as a shadow.
+        let mut cfg = ClassicalConfig::new(0.1);
+        cfg.dark_min_area_m2 = 1e9;
+        let found = found_with(cfg);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert!(found[0].x_ref_px > 100.0, "{found:?}");
     }
 
     #[test]
