@@ -36,6 +36,10 @@ pub struct ClassicalConfig {
     /// vehicle that casts it), m².
     pub dark_min_area_m2: f64,
     pub dark_max_fg_share: f64,
+    /// Dark glass at a box's end away from the sun is taken in up to this far, and the
+    /// hood beyond it up to `hood_max_m`, m (see `extend_over_glass`).
+    pub glass_max_m: f64,
+    pub hood_max_m: f64,
     /// The optics' and codec's blur widen a blob by this much on each side of the
     /// vehicle, px; boxes are shrunk by it.
     pub edge_spread_px: f64,
@@ -67,6 +71,8 @@ impl ClassicalConfig {
             shadow_spread: 0.12,
             dark_min_area_m2: 3.0,
             dark_max_fg_share: 0.5,
+            glass_max_m: 1.0,
+            hood_max_m: 0.5,
             edge_spread_px: 1.2,
             ghost_levels: 12.0,
             min_area_m2: 1.2,
@@ -140,6 +146,38 @@ fn dark_vehicles(
     mat_from_slice(&mask, 1, vehicles.rows() as usize)
 }
 
+/// The direction (unit, canvas pixels) in which the vehicles' shadows fall in one
+/// frame: the mean offset from each whole box's centre of the `dark` pixels in a band
+/// 1 m around it, `None` when too few show (a frame without sun, or without traffic).
+fn shadow_side(found: &[Detection], dark: &[u8], width: usize) -> Option<Vec2> {
+    let height = dark.len() / width.max(1);
+    let (mut sum, mut n) = (Vec2::zeros(), 0usize);
+    for d in found.iter().filter(|d| !d.truncated) {
+        let along = unit(d.axis_ref_rad);
+        let across = Vec2::new(-along.y, along.x);
+        let c = d.center();
+        let (hl, hw) = (d.length_px / 2.0 + 10.0, d.width_px / 2.0 + 10.0);
+        let mut a = -hl;
+        while a <= hl {
+            let mut b = -hw;
+            while b <= hw {
+                let q = c + along * a + across * b;
+                let (x, y) = (q.x.round() as i64, q.y.round() as i64);
+                if x >= 0 && y >= 0 && (x as usize) < width && (y as usize) < height {
+                    let p = y as usize * width + x as usize;
+                    if dark[p] != 0 {
+                        sum += along * a + across * b;
+                        n += 1;
+                    }
+                }
+                b += 2.0;
+            }
+            a += 2.0;
+        }
+    }
+    (n >= 200 && sum.norm() > 0.0).then(|| sum / sum.norm())
+}
+
 /// A blob: its box, its border points, and its contour while it is one piece.
 struct Blob {
     rect: BlobBox,
@@ -198,15 +236,105 @@ impl ClassicalDetector {
         let valid = frame_footprint(frame_bgr.size()?, &canvas_from_frame, self.size, 1)?;
         let (w, v) = (warped.data_bytes()?, valid.data_bytes()?);
         let gain = frame_gain(w, &self.background, v, &self.gain_grid);
-        let mask = self.foreground_with_gain(&warped, &valid, gain)?;
+        let (mask, shadow_like) = self.masks_with_gain(&warped, &valid, gain)?;
         let mut found = self.boxes(frame_index, &mask, &valid)?;
+        let dark = shadow_like.data_bytes()?;
+        let sun = shadow_side(&found, dark, self.size.width as usize);
+        let boxes_found = found.clone();
         for d in found.iter_mut().filter(|d| !d.truncated) {
             self.complete_in_background(d, w, v, gain);
+            if let Some(sun) = sun {
+                self.extend_over_glass(d, dark, mask.data_bytes()?, sun, &boxes_found);
+            }
         }
         for d in &mut found {
             self.canvas.to_reference(d);
         }
         Ok(found)
+    }
+
+    /// Lengthens a box over dark glass at its end away from the sun: a van's or a
+    /// truck's windscreen sits at its front and reads as a shadow, and the short hood
+    /// beyond it is lost to the morphology, so the box stops a metre short. A shadow
+    /// falls on the sun's side (`sun`: the unit direction, canvas pixels, in which
+    /// shadows fall), so what is darkened evenly at the other end is the vehicle: slices
+    /// across the box beyond that end, mostly `dark`, up to `glass_max_m`, then up to
+    /// `hood_max_m` of slices mostly `fg` (the hood, where it survived).
+    fn extend_over_glass(
+        &self,
+        d: &mut Detection,
+        dark: &[u8],
+        fg: &[u8],
+        sun: Vec2,
+        others: &[Detection],
+    ) {
+        let k = self.cfg.m_per_px;
+        let along = unit(d.axis_ref_rad);
+        let sign = if along.dot(&sun) < 0.0 { 1.0 } else { -1.0 };
+        if (along * sign).dot(&sun) > -0.5 {
+            return;
+        }
+        let dir = along * sign;
+        let across = Vec2::new(-along.y, along.x);
+        let (width, height) = (self.size.width as i64, self.size.height as i64);
+        let half_w = (d.width_px / 2.0 - 2.0).max(1.0);
+        let share = |mask: &[u8], at: Vec2| -> f64 {
+            let (mut n, mut yes) = (0usize, 0usize);
+            let mut u = -half_w;
+            while u <= half_w {
+                let q = at + across * u;
+                let (x, y) = (q.x.round() as i64, q.y.round() as i64);
+                if x >= 0 && y >= 0 && x < width && y < height {
+                    n += 1;
+                    yes += usize::from(mask[(y * width + x) as usize] != 0);
+                }
+                u += 1.0;
+            }
+            if n == 0 { 0.0 } else { yes as f64 / n as f64 }
+        };
+        let end = d.center() + dir * (d.length_px / 2.0);
+        // The glass may start a little beyond the box (the blur between it and the
+        // body), and must end within `glass_max_m` (a shadow of the vehicle ahead in a
+        // queue runs on into that vehicle).
+        let limit = (self.cfg.glass_max_m / k).round();
+        let is_dark = |t: f64| share(dark, end + dir * t) >= 0.6;
+        let Some(first) = (1..=(0.6 / k).round() as usize)
+            .map(|t| t as f64)
+            .find(|&t| is_dark(t))
+        else {
+            return;
+        };
+        let mut t = first;
+        while t <= limit && is_dark(t) {
+            t += 1.0;
+        }
+        let glass = t - 1.0;
+        if t > limit || (glass - first + 1.0) * k < 0.3 {
+            return;
+        }
+        let mut hood = glass;
+        while t <= (self.cfg.glass_max_m + self.cfg.hood_max_m) / k
+            && share(fg, end + dir * t) >= 0.6
+        {
+            hood = t;
+            t += 1.0;
+        }
+        // A vehicle just ahead is what cast that shadow (a tall one, queued ahead).
+        let probe = end + dir * (hood + 0.8 / k);
+        let ahead = others.iter().any(|o| {
+            let rel = probe - o.center();
+            let u = unit(o.axis_ref_rad);
+            rel.dot(&u).abs() <= o.length_px / 2.0 + 0.3 / k
+                && (rel.x * u.y - rel.y * u.x).abs() <= o.width_px / 2.0 + 0.3 / k
+                && (o.center() - d.center()).norm() > 1.0
+        });
+        if ahead {
+            return;
+        }
+        d.x_ref_px += dir.x * hood / 2.0;
+        d.y_ref_px += dir.y * hood / 2.0;
+        d.length_px += hood;
+        d.class = class_from_size(d.length_px * k, d.width_px * k);
     }
 
     /// Lengthens a box over the part of its vehicle that the background holds: a vehicle
@@ -300,6 +428,12 @@ impl ClassicalDetector {
 
     /// [`Self::foreground`] for a frame whose exposure gain is known.
     fn foreground_with_gain(&self, warped: &Mat, valid: &Mat, gain: f32) -> opencv::Result<Mat> {
+        Ok(self.masks_with_gain(warped, valid, gain)?.0)
+    }
+
+    /// The foreground mask and the mask of what is darkened evenly there and was not
+    /// taken for a vehicle (shadows, and dark glass at a vehicle's end), 255 = set.
+    fn masks_with_gain(&self, warped: &Mat, valid: &Mat, gain: f32) -> opencv::Result<(Mat, Mat)> {
         let w = warped.data_bytes()?;
         let v = valid.data_bytes()?;
         // 255: foreground; SHADOW_LIKE: darkened evenly, a shadow or a dark vehicle.
@@ -403,7 +537,11 @@ impl ClassicalDetector {
         )?;
         let mut out = Mat::default();
         core::bitwise_or(&vehicles, &dark, &mut out, &core::no_array())?;
-        Ok(out)
+        let mut rest = Mat::default();
+        core::bitwise_and(&shadow_like, &out, &mut rest, &core::no_array())?;
+        let mut left = Mat::default();
+        core::subtract(&shadow_like, &rest, &mut left, &core::no_array(), -1)?;
+        Ok((out, left))
     }
 
     /// Oriented boxes of the blobs of a foreground mask, in the mask's (canvas) pixels.
@@ -822,6 +960,86 @@ mod tests {
 
     fn all_valid() -> Mat {
         Mat::new_size_with_default(Size::new(W, H), core::CV_8UC1, Scalar::all(255.0)).unwrap()
+    }
+
+    /// A frame of six light vans on asphalt (100), their shadows (50) to the lower
+    /// right, each with dark glass (42, a shadow's ratio) across its front end: the top
+    /// row drives west (the glass away from the sun), the others east.
+    fn vans_in_the_sun() -> Mat {
+        let mut frame =
+            Mat::new_size_with_default(Size::new(W, H), core::CV_8UC3, Scalar::all(100.0)).unwrap();
+        let mut rect = |x: i32, y: i32, w: i32, h: i32, c: f64| {
+            imgproc::rectangle(
+                &mut frame,
+                Rect::new(x, y, w, h),
+                Scalar::all(c),
+                -1,
+                imgproc::LINE_8,
+                0,
+            )
+            .unwrap();
+        };
+        for (row, y) in [10, 48, 86].into_iter().enumerate() {
+            for x in [20, 120] {
+                rect(x + 5, y + 4, 52, 20, 50.0);
+                rect(x, y, 52, 20, 200.0);
+                let glass_x = if row == 0 { x + 2 } else { x + 42 };
+                rect(glass_x, y + 2, 8, 16, 42.0);
+            }
+        }
+        frame
+    }
+
+    #[test]
+    fn a_vans_windscreen_away_from_the_sun_belongs_to_the_van() {
+        let road = vec![100u8; (W * H * 3) as usize];
+        let bg = background(road.clone(), road);
+        let frame = vans_in_the_sun();
+        let found_with = |cfg: ClassicalConfig| {
+            let d = ClassicalDetector::new(&bg, None, cfg).unwrap();
+            let mut found = d.detect(0, &frame, &Homography::identity()).unwrap();
+            found.sort_by(|a, b| {
+                (a.y_ref_px, a.x_ref_px)
+                    .partial_cmp(&(b.y_ref_px, b.x_ref_px))
+                    .unwrap()
+            });
+            found
+        };
+        let found = found_with(ClassicalConfig::new(0.1));
+        assert_eq!(found.len(), 6, "{found:?}");
+        // The west-bound vans (glass on the side away from the shadows) are whole...
+        for (d, x) in found[..2].iter().zip([46.0, 146.0]) {
+            assert!((d.x_ref_px - x).abs() < 2.0, "{d:?}");
+            assert!((d.length_px - 52.0).abs() < 3.5, "{d:?}");
+        }
+        // ...the east-bound keep their glass with their shadow (not taken in).
+        for d in &found[2..] {
+            assert!(d.length_px < 46.0, "{d:?}");
+        }
+        // Without the rule the west-bound vans lose their front too.
+        let mut cfg = ClassicalConfig::new(0.1);
+        cfg.glass_max_m = 0.0;
+        let found = found_with(cfg);
+        assert!(found[..2].iter().all(|d| d.length_px < 46.0), "{found:?}");
+    }
+
+    #[test]
+    fn shadows_fall_the_same_way_for_every_vehicle() {
+        let road = vec![100u8; (W * H * 3) as usize];
+        let d = ClassicalDetector::new(
+            &background(road.clone(), road),
+            None,
+            ClassicalConfig::new(0.1),
+        )
+        .unwrap();
+        let (mask, dark) = d
+            .masks_with_gain(&vans_in_the_sun(), &all_valid(), 1.0)
+            .unwrap();
+        let found = d.boxes(0, &mask, &all_valid()).unwrap();
+        let sun = shadow_side(&found, dark.data_bytes().unwrap(), W as usize).unwrap();
+        // Offsets (5, 4) px: down and to the right.
+        assert!(sun.x > 0.5 && sun.y > 0.3, "{sun:?}");
+        assert!(shadow_side(&[], dark.data_bytes().unwrap(), W as usize).is_none());
     }
 
     #[test]
