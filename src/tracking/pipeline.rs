@@ -345,6 +345,10 @@ fn split_impossible_gaps(
     out
 }
 
+/// A box this many times wider than a piece's typical box is the vehicle merged with one
+/// beside it.
+const MERGED_WIDTH_RATIO: f64 = 1.4;
+
 /// A piece's state at one of its ends, from the sightings within a second of it.
 struct PieceEnd {
     frame: u32,
@@ -357,16 +361,39 @@ struct PieceEnd {
 }
 
 /// The state at the end (`last`) or the start of `piece`, `None` with fewer than 5
-/// sightings within a second of it.
+/// sightings within a second of it. Boxes much wider than the piece's typical box at
+/// that end are not the vehicle's (it merged with a neighbour beside it, and the box's
+/// centre lies between the two): the end is the last (first) sighting of a box of the
+/// typical width, where there is one.
 fn piece_end(piece: &[(u32, Option<TrackObservation>)], fps: f64, last: bool) -> Option<PieceEnd> {
     let seen: Vec<(u32, TrackObservation)> = piece
         .iter()
         .filter_map(|&(f, o)| o.map(|o| (f, o)))
         .collect();
-    let &(f_end, _) = if last { seen.last()? } else { seen.first()? };
+    let median_of = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    };
+    let typical_width = median_of(
+        seen.iter()
+            .filter(|(_, o)| o.whole)
+            .map(|(_, o)| o.width_m)
+            .collect(),
+    );
+    let single =
+        |o: &TrackObservation| typical_width.is_none_or(|w| o.width_m <= MERGED_WIDTH_RATIO * w);
+    let end = if last {
+        seen.iter().rev().find(|(_, o)| single(o)).or(seen.last())
+    } else {
+        seen.iter().find(|(_, o)| single(o)).or(seen.first())
+    };
+    let &(f_end, _) = end?;
     let near: Vec<&(u32, TrackObservation)> = seen
         .iter()
-        .filter(|(f, _)| (f.abs_diff(f_end) as f64) < fps)
+        .filter(|(f, _)| {
+            let this_side = if last { *f <= f_end } else { *f >= f_end };
+            this_side && (f.abs_diff(f_end) as f64) < fps
+        })
         .collect();
     if near.len() < 5 {
         return None;
@@ -385,15 +412,12 @@ fn piece_end(piece: &[(u32, Option<TrackObservation>)], fps: f64, last: bool) ->
         stp += (Vec2::new(o.x_m, o.y_m) - pm) * dt;
     }
     let vel = if stt > 0.0 { stp / stt } else { Vec2::zeros() };
-    let typical = {
-        let mut l: Vec<f64> = seen
-            .iter()
+    let typical = median_of(
+        seen.iter()
             .filter(|(_, o)| o.whole)
             .map(|(_, o)| o.length_m)
-            .collect();
-        l.sort_by(f64::total_cmp);
-        l.get(l.len() / 2).copied()
-    };
+            .collect(),
+    );
     let misfit_m = match typical {
         Some(typ) => {
             let mut d: Vec<f64> = near
@@ -416,8 +440,10 @@ fn piece_end(piece: &[(u32, Option<TrackObservation>)], fps: f64, last: bool) ->
 
 /// Pieces joined where one ends and another starts soon after, where the first would
 /// have got to with the speeds at both ends (a vehicle the online tracker lost when its
-/// box jumped: merged with a neighbour's, then whole again). Pieces cut from one track
-/// are not joined again, and each end joins at most one start, the nearest first.
+/// box jumped: merged with a neighbour's, then whole again). A piece that ends in merged
+/// boxes ends where its last single box was, and the merged ones are dropped when it is
+/// joined (likewise at a start). Pieces cut from one track are not joined again, and each
+/// end joins at most one start, the nearest first.
 fn link_fragments(pieces: Vec<(usize, Piece)>, fps: f64, cfg: &TrackingConfig) -> Vec<Piece> {
     let ends: Vec<Option<PieceEnd>> = pieces
         .iter()
@@ -466,7 +492,12 @@ fn link_fragments(pieces: Vec<(usize, Piece)>, fps: f64, cfg: &TrackingConfig) -
         let mut chain = pieces[head].take().unwrap_or_default();
         let mut k = head;
         while let Some(b) = next[k] {
-            let piece = pieces[b].take().unwrap_or_default();
+            let mut piece = pieces[b].take().unwrap_or_default();
+            // Merged boxes beyond the ends that were joined are not this vehicle's.
+            if let (Some(ea), Some(sb)) = (&ends[k], &starts[b]) {
+                chain.retain(|(f, _)| *f <= ea.frame);
+                piece.retain(|(f, _)| *f >= sb.frame);
+            }
             if let (Some(&(fa, _)), Some(&(fb, _))) = (chain.last(), piece.first()) {
                 chain.extend((fa + 1..fb).map(|f| (f, None)));
             }
@@ -889,6 +920,48 @@ mod tests {
             &cfg,
         );
         assert_eq!(same.len(), 2);
+    }
+
+    #[test]
+    fn a_vehicle_whose_last_boxes_merged_with_a_neighbour_beside_it_is_one_track() {
+        let fps = 30.0;
+        // A van creeping east at 0.3 m/s. For its last 25 frames the online track took
+        // boxes merged with a car turning past beside it: 4.5 m wide, their centres 1.5 m
+        // ahead and 1 m to the side and running away at 2.4 m/s; then the van's own box
+        // is a new track.
+        let at = |f: u32| 0.3 * f as f64 / fps;
+        let mut first: Piece = (0..60u32).map(|f| (f, Some(ob(at(f), 0.0, 5.0)))).collect();
+        first.extend((60..85u32).map(|f| {
+            let mut o = ob(at(f) + 1.5 + 2.4 * (f - 60) as f64 / fps, 1.0, 8.0);
+            o.width_m = 4.5;
+            (f, Some(o))
+        }));
+        let second: Piece = (85..160u32)
+            .map(|f| (f, Some(ob(at(f), 0.0, 5.0))))
+            .collect();
+        let cfg = TrackingConfig::default();
+        let linked = link_fragments(vec![(0, first.clone()), (1, second.clone())], fps, &cfg);
+        assert_eq!(linked.len(), 1);
+        assert_eq!(linked[0].len(), 160);
+        // The merged boxes are not the van's: dropped, the frames left to fill.
+        assert!(linked[0][60..85].iter().all(|(_, o)| o.is_none()));
+        // Boxes as wide throughout are the vehicle's own (a truck with its shadow): its
+        // end is its last box, and a start far from where that went is not it.
+        let wide = |p: &Piece| -> Piece {
+            p.iter()
+                .map(|&(f, o)| {
+                    (
+                        f,
+                        o.map(|mut o| {
+                            o.width_m = 4.5;
+                            o
+                        }),
+                    )
+                })
+                .collect()
+        };
+        let apart = link_fragments(vec![(0, wide(&first)), (1, wide(&second))], fps, &cfg);
+        assert_eq!(apart.len(), 2);
     }
 
     #[test]
