@@ -22,6 +22,7 @@ pub mod oracle;
 pub mod predict;
 pub mod rng;
 pub mod site;
+mod stats;
 pub mod store;
 pub mod tracking;
 pub mod truth;

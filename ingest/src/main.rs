@@ -273,7 +273,8 @@ enum BenchStage {
         #[command(flatten)]
         source: SourceArgs,
         /// Also write the tracks (tracks.txt) and the truth (gt.txt) in the MOTChallenge
-        /// format here, and the detections when they were made.
+        /// format here, the identity switches (switches.csv: frame, truth id, the track
+        /// before and after), and the detections when they were made.
         #[arg(long)]
         save: Option<PathBuf>,
         #[command(flatten)]
@@ -510,7 +511,7 @@ fn run(cli: Cli) -> Result<()> {
             opts.detector = detector.choice()?;
             let source = source.source(&opts);
             let mut bars = StageBars::default();
-            let (report, tracked) = track::run(
+            let (report, tracked, matches) = track::run(
                 &truth,
                 source,
                 &Default::default(),
@@ -530,6 +531,10 @@ fn run(cli: Cli) -> Result<()> {
                     std::io::BufWriter::new(std::fs::File::create(dir.join("gt.txt"))?),
                     &t.tracks,
                     &world,
+                )?;
+                track::write_switches(
+                    std::io::BufWriter::new(std::fs::File::create(dir.join("switches.csv"))?),
+                    &matches,
                 )?;
             }
             print_report(json, &report, track::format_table)

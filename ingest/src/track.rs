@@ -9,7 +9,7 @@ use std::path::Path;
 use std::time::Instant;
 use urbanflow::detection::Detection;
 use urbanflow::geometry::{Vec2, WorldFromRef};
-use urbanflow::tracking::mot::{MotReport, evaluate};
+use urbanflow::tracking::mot::{Matches, MotReport, evaluate_with_matches};
 use urbanflow::tracking::pipeline::{Tracked, TrackingConfig, track_detections};
 use urbanflow::tracking::simulate::{DetectorNoise, detections_from_truth};
 use urbanflow::truth::{Truth, TruthPaths};
@@ -80,13 +80,14 @@ pub fn detections(
     })
 }
 
-/// Runs the bench: detections from `source`, tracked and scored.
+/// Runs the bench: detections from `source`, tracked and scored; the tracks and which
+/// truth vehicle each stood for.
 pub fn run(
     truth_dir: &Path,
     source: TrackSource<'_>,
     cfg: &TrackingConfig,
     progress: &mut dyn FnMut(&str, u64, u64),
-) -> Result<(TrackBenchReport, Tracked)> {
+) -> Result<(TrackBenchReport, Tracked, Matches)> {
     let truth = Truth::read(truth_dir)?;
     let world = world_of(&truth);
     let (mode, detections, detect_s) = detections(truth_dir, &truth, source, progress)?;
@@ -94,7 +95,7 @@ pub fn run(
     let t1 = Instant::now();
     let tracked = track_detections(&detections, &world, truth.meta.fps, n_frames, cfg);
     let track_s = t1.elapsed().as_secs_f64();
-    let mot = evaluate(&truth.tracks, &tracked, truth.meta.fps, MATCH_IOU);
+    let (mot, matches) = evaluate_with_matches(&truth.tracks, &tracked, truth.meta.fps, MATCH_IOU);
     Ok((
         TrackBenchReport {
             mode: mode.to_string(),
@@ -110,7 +111,18 @@ pub fn run(
             },
         },
         tracked,
+        matches,
     ))
+}
+
+/// Writes the identity switches as CSV (`frame,truth_id,track_before,track_after`; frames
+/// 0-based, as in the truth's `tracks.csv`).
+pub fn write_switches(mut out: impl std::io::Write, matches: &Matches) -> std::io::Result<()> {
+    writeln!(out, "frame,truth_id,track_before,track_after")?;
+    for (frame, truth, before, after) in &matches.switches {
+        writeln!(out, "{frame},{truth},{},{}", before.0, after.0)?;
+    }
+    out.flush()
 }
 
 /// The report as a table.

@@ -13,7 +13,7 @@ fn tracks_from_the_video_follow_the_moving_vehicles() {
     let dir = tempfile::tempdir().unwrap();
     let truth = synth(dir.path(), "four_way", 7, 8.0);
     let opts = DetectOptions::new(truth.meta.m_per_px);
-    let (report, tracked) = track::run(
+    let (report, tracked, _) = track::run(
         dir.path(),
         TrackSource::Video(&opts),
         &Default::default(),

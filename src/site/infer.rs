@@ -21,6 +21,7 @@
 use super::{SiteArm, SiteModel};
 use crate::dataset::{Track, TrackPoint};
 use crate::geometry::{Vec2, WorldFromRef, unit, wrap_angle};
+use crate::stats::upper_median;
 use crate::types::TrackId;
 use std::collections::HashMap;
 use std::f64::consts::{PI, TAU};
@@ -34,14 +35,6 @@ fn moving(p: &TrackPoint) -> bool {
 
 fn pos(p: &TrackPoint) -> Vec2 {
     Vec2::new(p.x_m, p.y_m)
-}
-
-fn median(v: &mut [f64]) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    Some(v[v.len() / 2])
 }
 
 /// Where tracks cross each other at a wide angle (world m).
@@ -198,7 +191,10 @@ pub fn infer_site(
     let mut center = if crossings.len() >= 3 {
         let mut xs: Vec<f64> = crossings.iter().map(|p| p.x).collect();
         let mut ys: Vec<f64> = crossings.iter().map(|p| p.y).collect();
-        Vec2::new(median(&mut xs).unwrap(), median(&mut ys).unwrap())
+        Vec2::new(
+            upper_median(&mut xs).unwrap(),
+            upper_median(&mut ys).unwrap(),
+        )
     } else {
         notes.push("too few crossing paths: centre is the mean of the moving points".into());
         let m: Vec<Vec2> = points.iter().filter(|p| moving(p)).map(pos).collect();
@@ -294,7 +290,7 @@ fn arms_around(center: Vec2, points: &[TrackPoint], notes: &mut Vec<String>) -> 
         let inner_out = pout.iter().copied().fold(f64::MIN, f64::max);
         let mut gaps: Vec<f64> = spacing(&pin);
         gaps.extend(spacing(&pout));
-        let width = match median(&mut gaps) {
+        let width = match upper_median(&mut gaps) {
             Some(w) if (2.5..=5.0).contains(&w) => w,
             _ if !pin.is_empty()
                 && !pout.is_empty()
@@ -466,7 +462,7 @@ pub fn reframe(points: &mut [TrackPoint], from: &WorldFromRef, to: &WorldFromRef
 /// site's m/px times the assumed over the seen median width.
 pub fn scale_from_lanes(site: &SiteModel) -> Option<f64> {
     let mut w: Vec<f64> = site.arms.iter().map(|a| a.lane_width_m).collect();
-    median(&mut w).map(|w| site.m_per_px * ASSUMED_LANE_WIDTH_M / w)
+    upper_median(&mut w).map(|w| site.m_per_px * ASSUMED_LANE_WIDTH_M / w)
 }
 
 #[cfg(test)]

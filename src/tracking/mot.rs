@@ -87,6 +87,8 @@ pub fn evaluate(truth: &[TrackRow], tracked: &Tracked, fps: f64, match_iou: f64)
 pub struct Matches {
     /// Per visible truth row that was matched: (frame, truth track id, track id).
     pub rows: Vec<(u32, i64, TrackId)>,
+    /// Per identity switch: (frame, truth track id, the track before, the track after).
+    pub switches: Vec<(u32, i64, TrackId, TrackId)>,
     /// The one-to-one truth-to-track assignment behind IDF1 (most frames in common).
     pub tracks: HashMap<i64, TrackId>,
 }
@@ -191,8 +193,13 @@ pub fn evaluate_with_matches(
                     st.push(true);
                     let h = &hyps[j];
                     matches.rows.push((r.frame, r.track_id, h.track));
-                    if last_match.get(&r.track_id).is_some_and(|p| *p != h.track) {
+                    if let Some(&before) = last_match.get(&r.track_id)
+                        && before != h.track
+                    {
                         switches += 1;
+                        matches
+                            .switches
+                            .push((r.frame, r.track_id, before, h.track));
                     }
                     last_match.insert(r.track_id, h.track);
                     n_matched += 1;
@@ -504,13 +511,22 @@ mod tests {
     fn a_swap_is_one_switch_per_vehicle_and_costs_idf1() {
         let rows = truth();
         // From frame 50 on the two tracks trade vehicles.
-        let r = evaluate(
+        let (r, m) = evaluate_with_matches(
             &rows,
             &tracked(&rows, |id, f| Some(if f < 50 { id } else { 3 - id })),
             30.0,
             0.5,
         );
         assert_eq!(r.id_switches, 2);
+        let mut switches = m.switches.clone();
+        switches.sort_by_key(|s| s.1);
+        assert_eq!(
+            switches,
+            vec![
+                (50, 1, TrackId(1), TrackId(2)),
+                (50, 2, TrackId(2), TrackId(1))
+            ]
+        );
         assert!((r.mota - (1.0 - 2.0 / 200.0)).abs() < 1e-12);
         assert!((r.idf1 - 0.5).abs() < 1e-12, "{}", r.idf1);
     }

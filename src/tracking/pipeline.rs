@@ -6,6 +6,7 @@ use super::tracker::{FinishedTrack, Observation, Tracker, TrackerConfig};
 use crate::dataset::{Track, TrackPoint};
 use crate::detection::{Detection, MAX_VEHICLE_WIDTH_M};
 use crate::geometry::{Vec2, WorldFromRef};
+use crate::stats::upper_median;
 use crate::types::TrackId;
 
 /// A run of a track: (frame, the observation it took there; `None` where it coasted).
@@ -370,15 +371,12 @@ fn piece_end(piece: &[(u32, Option<TrackObservation>)], fps: f64, last: bool) ->
         .iter()
         .filter_map(|&(f, o)| o.map(|o| (f, o)))
         .collect();
-    let median_of = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied()
-    };
-    let typical_width = median_of(
-        seen.iter()
+    let typical_width = upper_median(
+        &mut seen
+            .iter()
             .filter(|(_, o)| o.whole)
             .map(|(_, o)| o.width_m)
-            .collect(),
+            .collect::<Vec<f64>>(),
     );
     let single =
         |o: &TrackObservation| typical_width.is_none_or(|w| o.width_m <= MERGED_WIDTH_RATIO * w);
@@ -412,11 +410,12 @@ fn piece_end(piece: &[(u32, Option<TrackObservation>)], fps: f64, last: bool) ->
         stp += (Vec2::new(o.x_m, o.y_m) - pm) * dt;
     }
     let vel = if stt > 0.0 { stp / stt } else { Vec2::zeros() };
-    let typical = median_of(
-        seen.iter()
+    let typical = upper_median(
+        &mut seen
+            .iter()
             .filter(|(_, o)| o.whole)
             .map(|(_, o)| o.length_m)
-            .collect(),
+            .collect::<Vec<f64>>(),
     );
     let misfit_m = match typical {
         Some(typ) => {

@@ -8,6 +8,7 @@
 use super::kalman::CvModel;
 use crate::dataset::{Track, TrackPoint};
 use crate::geometry::wrap_angle;
+use crate::stats::median;
 use crate::types::{TrackId, VehicleClass};
 use nalgebra::Vector2;
 use std::collections::{BTreeMap, HashMap};
@@ -61,20 +62,6 @@ pub struct TrackObservation {
     /// The box's long axis in the world frame (rad, modulo π); `None` when the detector
     /// does not know it (axis-aligned boxes).
     pub axis_rad: Option<f64>,
-}
-
-/// The median of `v` (sorted in place); `None` when empty.
-fn median(v: &mut [f64]) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    Some(if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    })
 }
 
 /// Smooths one track. `frames` runs from the first to the last frame of the track in
