@@ -7,7 +7,10 @@
 //! a second stable value among the samples that disagree with the median (the road seen
 //! before the vehicle came or after it left). Where such second values form a region,
 //! the one that continues the surrounding background across the region's border is the
-//! road: a vehicle (or its shadow) breaks that continuity, the road does not.
+//! road: a vehicle (or its shadow) breaks that continuity, the road does not. Where the
+//! road shows only in the gaps of a queue, a value seen on separate visits close to the
+//! road's colour around replaces one seen in one stretch of time; the road's colour is
+//! the one seen most often around over all the samples, which no waiting vehicle pulls.
 //!
 //! Samples are kept as the frames were decoded until the canvas is known (the end of
 //! the stabilization pass), then warped onto it one by one (BGR, `(0, 0, 0)` = outside
@@ -217,26 +220,46 @@ impl BackgroundBuilder {
         // The typical road colour from where traffic drove (pixels that changed in two
         // samples or more): trees, roofs, kerbs and grass around a lane never change.
         let (changed, _) = counts(&samples, &image, self.cfg.differ_levels);
-        let not_road: Vec<u8> = ambiguous
+        let never_driven: Vec<u8> = changed
             .iter()
-            .zip(&changed)
-            .map(|(&a, &n)| if a != 0 || n < 2 { 255 } else { 0 })
+            .map(|&n| if n < 2 { 255 } else { 0 })
             .collect();
         drop(changed);
+        let not_road: Vec<u8> = ambiguous
+            .iter()
+            .zip(&never_driven)
+            .map(|(&a, &n)| a | n)
+            .collect();
         let window = self.cfg.recur.window_px;
         let mut typical = local_median(&image, &not_road, w, h, window, 16);
         drop(not_road);
         // Where no traffic drove near, the unambiguous pixels around.
-        if typical.iter().step_by(3).any(|&v| v < 0.0) {
+        if typical.cells.iter().any(Option::is_none) {
             let all = local_median(&image, &ambiguous, w, h, window, 64);
-            for (t, a) in typical.chunks_exact_mut(3).zip(all.chunks_exact(3)) {
-                if t[0] < 0.0 {
-                    t.copy_from_slice(a);
+            for (t, a) in typical.cells.iter_mut().zip(all.cells) {
+                if t.is_none() {
+                    *t = a;
                 }
             }
         }
+        // The road's colour for the repair, from the samples themselves: a vehicle that
+        // stood long enough to be in the background around a pixel pulls the typical
+        // colour above (medians of the background), but not the colour seen most often
+        // there (the typical one where too little was driven around to tell). The
+        // detector keeps the typical one: its standing vehicles are found where the
+        // background is far from it.
+        let mut road_mode = local_road_mode(&samples, &never_driven, w, h, window, 16);
+        drop(never_driven);
+        for (m, t) in road_mode.cells.iter_mut().zip(&typical.cells) {
+            if m.is_none() {
+                *m = *t;
+            }
+        }
         let pixels_restored = restore(&mut image, &alt, &ambiguous, &local, &samples, &self.cfg)
-            + restore_recurring(&mut image, &samples, &typical, &self.cfg);
+            + restore_recurring(&mut image, &samples, &road_mode, &self.cfg);
+        drop(road_mode);
+        let road_typical = typical.to_pixels(h);
+        drop(typical);
         // Each intermediate goes as soon as it is used: on a 4K canvas one f32 colour
         // per pixel is over 100 MB.
         drop((alt, local));
@@ -257,17 +280,6 @@ impl BackgroundBuilder {
             })
             .collect();
         drop(local);
-        let road_typical: Vec<u8> = typical
-            .iter()
-            .map(|&v| {
-                if v < 0.0 {
-                    0
-                } else {
-                    v.round().clamp(1.0, 255.0) as u8
-                }
-            })
-            .collect();
-        drop(typical);
         let (foreground_counts, valid_counts) = counts(&samples, &image, self.cfg.differ_levels);
         Ok(Background {
             image,
@@ -652,13 +664,14 @@ fn encloses(samples: &[Vec<u8>], p: usize, outer: &[u8], inner: &[u8], levels: u
 /// waiting) and another value, seen in several samples on separate visits, is clearly
 /// closer to the road colour around. A lane marking, seen between passing vehicles all
 /// along, keeps its value; so does one that a queue covered for a while, since the
-/// waiting vehicle that could replace it is a single visit. The colour around is a
-/// median (`local_median`), so a marking or a kerb next to a lane does not pull it.
-/// Returns the pixels replaced.
+/// waiting vehicle that could replace it is a single visit. The colour around
+/// (`local_road_mode`) is the one seen most often there over the samples, and then a
+/// median over the cells around, so neither a vehicle that stood in the background nor
+/// a marking or a kerb next to a lane pulls it. Returns the pixels replaced.
 fn restore_recurring(
     image: &mut [u8],
     samples: &[Vec<u8>],
-    typical: &[f32],
+    typical: &CellColours,
     cfg: &BackgroundConfig,
 ) -> usize {
     // Both halves of the image in parallel, each thread with its own slice.
@@ -675,7 +688,7 @@ fn recur_range(
     p0: usize,
     image: &mut [u8],
     samples: &[Vec<u8>],
-    typical: &[f32],
+    typical: &CellColours,
     cfg: &BackgroundConfig,
 ) -> usize {
     let RecurConfig {
@@ -697,11 +710,8 @@ fn recur_range(
     let mut member: Vec<usize> = Vec::with_capacity(samples.len());
     for i in 0..n_px {
         let p = p0 + i;
-        let r = &typical[p * 3..p * 3 + 3];
-        if r[0] < 0.0 {
-            continue;
-        }
         let bg = [0, 1, 2].map(|c| image[i * 3 + c] as f32);
+        let Some(r) = typical.at(p) else { continue };
         let d_bg = dist(&bg, r);
         if d_bg <= margin {
             continue;
@@ -807,9 +817,12 @@ fn recur_range(
     restored
 }
 
+/// The side of the cells that typical colours are taken over, px.
+const CELL: usize = 16;
+
 /// The typical colour around each pixel of the pixels not `excluded`: per cell of `CELL`
 /// px the channel medians (of `min_px` pixels or more), then the medians of those over
-/// the cells within about `window` px; -1 where there is none. Medians, not means: the
+/// the cells within about `window` px. Medians, not means: the
 /// lane markings, kerbs and stains next to a lane are a minority of any neighbourhood
 /// and do not pull the road's colour towards theirs.
 fn local_median(
@@ -819,8 +832,7 @@ fn local_median(
     h: usize,
     window: i32,
     min_px: usize,
-) -> Vec<f32> {
-    const CELL: usize = 16;
+) -> CellColours {
     let (cw, ch) = (w.div_ceil(CELL), h.div_ceil(CELL));
     let mut cells: Vec<Option<[u8; 3]>> = vec![None; cw * ch];
     let mut chan: Vec<u8> = Vec::with_capacity(CELL * CELL);
@@ -842,8 +854,135 @@ fn local_median(
             }
         }
     }
+    spread_cells(&cells, w, h, window, 1)
+}
+
+/// The cells of a road colour by `local_road_mode` must have this many cells with a
+/// colour around them: the colour seen most often is the road's where the traffic drove
+/// over a wide area, not where the only pixels that ever changed are those a vehicle
+/// waited on.
+const MODE_MIN_CELLS: usize = 9;
+
+/// The typical road colour around each pixel from the samples themselves: per cell of
+/// `CELL` px, over the pixels not `excluded` in every sample, the colours of the most
+/// common brightness (the road: it shows in every gap between vehicles, in one colour,
+/// while the vehicles that pass or wait there each have their own), at least `min_px`
+/// of them; then the medians of those over the cells within about `window` px (of
+/// `MODE_MIN_CELLS` at least). A cell
+/// a vehicle waited on for most of the recording still gives the road, where the
+/// background image there may not.
+fn local_road_mode(
+    samples: &[Vec<u8>],
+    excluded: &[u8],
+    w: usize,
+    h: usize,
+    window: i32,
+    min_px: usize,
+) -> CellColours {
+    // Brightness (sum of the channels) in bins of 12 levels.
+    const BIN: usize = 12;
+    const BINS: usize = 3 * 256 / BIN;
+    let (cw, ch) = (w.div_ceil(CELL), h.div_ceil(CELL));
+    let mut cells: Vec<Option<[u8; 3]>> = vec![None; cw * ch];
+    let mut hist = [0usize; BINS];
+    let mut chan: Vec<u8> = Vec::new();
+    let mut vals: Vec<[u8; 3]> = Vec::new();
+    for cy in 0..ch {
+        for cx in 0..cw {
+            let pixels = || {
+                (cy * CELL..((cy + 1) * CELL).min(h))
+                    .flat_map(move |y| {
+                        (cx * CELL..((cx + 1) * CELL).min(w)).map(move |x| y * w + x)
+                    })
+                    .filter(|&p| excluded[p] == 0)
+            };
+            hist.fill(0);
+            for p in pixels() {
+                for s in samples {
+                    let px = &s[p * 3..p * 3 + 3];
+                    if is_valid(px) {
+                        hist[lum(px) as usize / BIN] += 1;
+                    }
+                }
+            }
+            // The peak of the histogram summed over three neighbouring bins.
+            let peak = (1..BINS - 1)
+                .max_by_key(|&b| hist[b - 1] + hist[b] + hist[b + 1])
+                .unwrap_or(1);
+            vals.clear();
+            for p in pixels() {
+                for s in samples {
+                    let px = &s[p * 3..p * 3 + 3];
+                    if is_valid(px) && (lum(px) as usize / BIN).abs_diff(peak) <= 1 {
+                        vals.push([px[0], px[1], px[2]]);
+                    }
+                }
+            }
+            if vals.len() >= min_px {
+                cells[cy * cw + cx] = Some(channel_median(&vals, &mut chan));
+            }
+        }
+    }
+    spread_cells(&cells, w, h, window, MODE_MIN_CELLS)
+}
+
+/// A colour per cell of `CELL` px (BGR), unknown where `None`: the typical colours
+/// around, kept per cell rather than per pixel (on a 4K canvas a colour per pixel is
+/// 100 MB).
+#[derive(Debug, Clone)]
+struct CellColours {
+    /// The canvas's width, px, and the grid's width, cells.
+    w: usize,
+    cw: usize,
+    cells: Vec<Option<[f32; 3]>>,
+}
+
+impl CellColours {
+    /// The colour at pixel `p` (`y × w + x`).
+    fn at(&self, p: usize) -> Option<&[f32; 3]> {
+        let (x, y) = (p % self.w, p / self.w);
+        self.cells[(y / CELL) * self.cw + x / CELL].as_ref()
+    }
+
+    /// One colour everywhere on a `w` × `h` canvas.
+    #[cfg(test)]
+    fn uniform(w: usize, h: usize, c: [f32; 3]) -> CellColours {
+        let cw = w.div_ceil(CELL);
+        CellColours {
+            w,
+            cw,
+            cells: vec![Some(c); cw * h.div_ceil(CELL)],
+        }
+    }
+
+    /// Per pixel (BGR), 0 where unknown.
+    fn to_pixels(&self, h: usize) -> Vec<u8> {
+        let mut out = vec![0u8; self.w * h * 3];
+        for (p, px) in out.chunks_exact_mut(3).enumerate() {
+            if let Some(c) = self.at(p) {
+                for i in 0..3 {
+                    px[i] = c[i].round().clamp(1.0, 255.0) as u8;
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The channel medians of the cell colours within about `window` px of each cell, where
+/// there are `min_cells` of them or more.
+fn spread_cells(
+    cells: &[Option<[u8; 3]>],
+    w: usize,
+    h: usize,
+    window: i32,
+    min_cells: usize,
+) -> CellColours {
+    let (cw, ch) = (w.div_ceil(CELL), h.div_ceil(CELL));
+    let mut chan: Vec<u8> = Vec::new();
+    let mut vals: Vec<[u8; 3]> = Vec::new();
     let k = ((window as usize).div_ceil(CELL) / 2).max(1) as isize;
-    let mut smooth: Vec<Option<[u8; 3]>> = vec![None; cw * ch];
+    let mut smooth: Vec<Option<[f32; 3]>> = vec![None; cw * ch];
     for cy in 0..ch as isize {
         for cx in 0..cw as isize {
             vals.clear();
@@ -859,23 +998,17 @@ fn local_median(
                     }
                 }
             }
-            if !vals.is_empty() {
-                smooth[cy as usize * cw + cx as usize] = Some(channel_median(&vals, &mut chan));
+            if !vals.is_empty() && vals.len() >= min_cells {
+                smooth[cy as usize * cw + cx as usize] =
+                    Some(channel_median(&vals, &mut chan).map(|v| v as f32));
             }
         }
     }
-    let mut out = vec![-1f32; w * h * 3];
-    for y in 0..h {
-        for x in 0..w {
-            if let Some(c) = smooth[(y / CELL) * cw + x / CELL] {
-                let p = y * w + x;
-                for i in 0..3 {
-                    out[p * 3 + i] = c[i] as f32;
-                }
-            }
-        }
+    CellColours {
+        w,
+        cw,
+        cells: smooth,
     }
-    out
 }
 
 /// The mean colour of the pixels without a second value in a `window` square around each
@@ -1102,12 +1235,56 @@ mod tests {
     }
 
     #[test]
+    fn the_road_colour_for_the_repair_is_the_most_common_brightness_in_the_samples() {
+        // Over the whole lane one grey van waits (samples 0..4), then the road shows
+        // (4..9), then a white van (9..12): each pixel's median is the grey van, the
+        // colour seen most often is the road's.
+        let mut rng = SimRng::new(13);
+        let empty = road(&mut rng);
+        let samples: Vec<Vec<u8>> = (0..12)
+            .map(|k| {
+                let mut f = empty.clone();
+                match k {
+                    0..4 => paint(&mut f, 0, 0, W, H, [120, 122, 128]),
+                    4..9 => {}
+                    _ => paint(&mut f, 0, 0, W, H, [200, 205, 210]),
+                }
+                noisy(&f, &mut rng, 1.0)
+            })
+            .collect();
+        let mut medians = vec![0u8; W * H * 3];
+        let mut chan = Vec::new();
+        for p in 0..W * H {
+            let v: Vec<[u8; 3]> = samples
+                .iter()
+                .map(|s| [s[p * 3], s[p * 3 + 1], s[p * 3 + 2]])
+                .collect();
+            medians[p * 3..p * 3 + 3].copy_from_slice(&channel_median(&v, &mut chan));
+        }
+        let nothing = vec![0u8; W * H];
+        let p = 10 * W + 30;
+        let by_image = local_median(&medians, &nothing, W, H, 113, 16);
+        let grey = by_image.at(p).unwrap();
+        assert!(grey[0] > 110.0, "the medians hold the grey van: {grey:?}");
+        let mode = local_road_mode(&samples, &nothing, W, H, 113, 16);
+        let road = mode.at(p).unwrap();
+        assert!(
+            road.iter().all(|&c| (c - 88.0).abs() <= 6.0),
+            "road colour {road:?}"
+        );
+        // Pixels left out (never driven) give nothing.
+        let all = vec![255u8; W * H];
+        let none = local_road_mode(&samples, &all, W, H, 113, 16);
+        assert!(none.cells.iter().all(Option::is_none));
+    }
+
+    #[test]
     fn a_waiting_vehicle_is_replaced_though_one_of_its_colour_drives_by_later() {
         // `restore_recurring` alone: a white van waits (samples 0..20), the road shows
         // between the vehicles of the queue moving up, and a white car drives by once.
         let mut rng = SimRng::new(12);
         let empty = road(&mut rng);
-        let typical = vec![88f32; W * H * 3];
+        let typical = CellColours::uniform(W, H, [88.0; 3]);
         let cfg = BackgroundConfig::default();
         let van = [236, 238, 240];
         let samples: Vec<Vec<u8>> = (0..40)
@@ -1164,7 +1341,7 @@ mod tests {
         // `restore_recurring` alone, on a background that is right: the lane line.
         let mut rng = SimRng::new(8);
         let empty = road(&mut rng);
-        let typical = vec![88f32; W * H * 3];
+        let typical = CellColours::uniform(W, H, [88.0; 3]);
         let cfg = BackgroundConfig::default();
         for waits_at_the_end in [false, true] {
             let samples: Vec<Vec<u8>> = (0..40)
