@@ -664,7 +664,11 @@ fn encloses(samples: &[Vec<u8>], p: usize, outer: &[u8], inner: &[u8], levels: u
 /// waiting) and another value, seen in several samples on separate visits, is clearly
 /// closer to the road colour around. A lane marking, seen between passing vehicles all
 /// along, keeps its value; so does one that a queue covered for a while, since the
-/// waiting vehicle that could replace it is a single visit. The colour around
+/// waiting vehicle that could replace it is a single visit. A background value that no
+/// sample showed is a blend of the states seen there (the per-channel median of a road
+/// seen less than half the time and of vehicles that waited in turn): it is replaced by
+/// the value seen most often, on separate visits, when that is close to the road's
+/// colour. The colour around
 /// (`local_road_mode`) is the one seen most often there over the samples, and then a
 /// median over the cells around, so neither a vehicle that stood in the background nor
 /// a marking or a kerb next to a lane pulls it. Returns the pixels replaced.
@@ -780,13 +784,18 @@ fn recur_range(
         let all_along = first <= 1 && last + 2 >= vals.len();
         let dense = n_own as f32 >= one_stretch * (last - first + 1) as f32;
         let need_visits = if dense { min_visits } else { min_visits + 1 };
-        if dist(&centre(own), &bg) > tol as f32
-            || all_along
-            || (best as f32) < one_stretch * n_own as f32
-            || best_span as f32 > max_stretch * vals.len() as f32
+        // A value no sample showed is a blend of several states (the per-channel median
+        // of a road seen less than half the time and of vehicles that waited there in
+        // turn): never the background.
+        let blend = dist(&centre(own), &bg) > tol as f32;
+        if !blend
+            && (all_along
+                || (best as f32) < one_stretch * n_own as f32
+                || best_span as f32 > max_stretch * vals.len() as f32)
         {
             continue; // not one stretch of time: what the scene shows between vehicles
         }
+        let need_visits = if blend { min_visits } else { need_visits };
         // Visits of each cluster: stretches of its members with other values between.
         let visits = |k: usize| -> usize {
             let mut n = 0;
@@ -802,7 +811,12 @@ fn recur_range(
             n
         };
         let best = (0..clusters.len())
-            .filter(|&k| k != own && clusters[k].1 >= min_samples && visits(k) >= need_visits)
+            .filter(|&k| {
+                let most_seen = (0..clusters.len()).all(|j| clusters[j].1 <= clusters[k].1);
+                (if blend { most_seen } else { k != own })
+                    && clusters[k].1 >= min_samples
+                    && visits(k) >= need_visits
+            })
             .min_by(|&a, &b| dist(&centre(a), r).total_cmp(&dist(&centre(b), r)));
         let Some(best) = best else { continue };
         let c = centre(best);
@@ -1276,6 +1290,50 @@ mod tests {
         let all = vec![255u8; W * H];
         let none = local_road_mode(&samples, &all, W, H, 113, 16);
         assert!(none.cells.iter().all(Option::is_none));
+    }
+
+    #[test]
+    fn a_blend_of_the_states_seen_where_vehicles_waited_in_turn_is_replaced_by_the_road() {
+        // `restore_recurring` alone: a yellow car waits (samples 0..8), the road shows
+        // between passing vehicles (8..27), a grey van waits (27..40). The road is seen
+        // most, but less than half the time: the per-channel median takes blue from
+        // the road and green and red from the van, a colour no sample showed.
+        let mut rng = SimRng::new(14);
+        let empty = road(&mut rng);
+        let samples: Vec<Vec<u8>> = (0..40)
+            .map(|k| {
+                let mut f = empty.clone();
+                match k {
+                    0..8 => paint(&mut f, 10, 5, 30, 13, [40, 200, 230]),
+                    27.. => paint(&mut f, 10, 5, 30, 13, [120, 118, 130]),
+                    _ if k % 5 == 0 => paint(&mut f, 10, 5, 30, 13, passing(k)),
+                    _ => {}
+                }
+                noisy(&f, &mut rng, 1.0)
+            })
+            .collect();
+        let mut image = vec![0u8; W * H * 3];
+        let mut chan = Vec::new();
+        for p in 0..W * H {
+            let v: Vec<[u8; 3]> = samples
+                .iter()
+                .map(|s| [s[p * 3], s[p * 3 + 1], s[p * 3 + 2]])
+                .collect();
+            image[p * 3..p * 3 + 3].copy_from_slice(&channel_median(&v, &mut chan));
+        }
+        let p = (9 * W + 20) * 3;
+        assert!(
+            image[p] < 100 && image[p + 1] > 110,
+            "a blend: {:?}",
+            &image[p..p + 3]
+        );
+        let typical = CellColours::uniform(W, H, [88.0; 3]);
+        restore_recurring(&mut image, &samples, &typical, &BackgroundConfig::default());
+        let wrong = wrong_in(&image, &empty, 10..30, 5..13);
+        assert!(
+            wrong <= 8,
+            "{wrong} of 160 px where they waited are not road"
+        );
     }
 
     #[test]
