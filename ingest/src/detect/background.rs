@@ -1138,6 +1138,20 @@ mod tests {
             .count()
     }
 
+    /// Per pixel, the channel medians of the samples.
+    fn per_channel_medians(samples: &[Vec<u8>]) -> Vec<u8> {
+        let mut out = vec![0u8; W * H * 3];
+        let mut chan = Vec::new();
+        for p in 0..W * H {
+            let v: Vec<[u8; 3]> = samples
+                .iter()
+                .map(|s| [s[p * 3], s[p * 3 + 1], s[p * 3 + 2]])
+                .collect();
+            out[p * 3..p * 3 + 3].copy_from_slice(&channel_median(&v, &mut chan));
+        }
+        out
+    }
+
     fn noisy(img: &[u8], rng: &mut SimRng, gain: f64) -> Vec<u8> {
         img.iter()
             .map(|&v| match v {
@@ -1266,15 +1280,7 @@ mod tests {
                 noisy(&f, &mut rng, 1.0)
             })
             .collect();
-        let mut medians = vec![0u8; W * H * 3];
-        let mut chan = Vec::new();
-        for p in 0..W * H {
-            let v: Vec<[u8; 3]> = samples
-                .iter()
-                .map(|s| [s[p * 3], s[p * 3 + 1], s[p * 3 + 2]])
-                .collect();
-            medians[p * 3..p * 3 + 3].copy_from_slice(&channel_median(&v, &mut chan));
-        }
+        let medians = per_channel_medians(&samples);
         let nothing = vec![0u8; W * H];
         let p = 10 * W + 30;
         let by_image = local_median(&medians, &nothing, W, H, 113, 16);
@@ -1312,15 +1318,7 @@ mod tests {
                 noisy(&f, &mut rng, 1.0)
             })
             .collect();
-        let mut image = vec![0u8; W * H * 3];
-        let mut chan = Vec::new();
-        for p in 0..W * H {
-            let v: Vec<[u8; 3]> = samples
-                .iter()
-                .map(|s| [s[p * 3], s[p * 3 + 1], s[p * 3 + 2]])
-                .collect();
-            image[p * 3..p * 3 + 3].copy_from_slice(&channel_median(&v, &mut chan));
-        }
+        let mut image = per_channel_medians(&samples);
         let p = (9 * W + 20) * 3;
         assert!(
             image[p] < 100 && image[p + 1] > 110,
