@@ -371,13 +371,17 @@ fn piece_end(piece: &[(u32, Option<TrackObservation>)], fps: f64, last: bool) ->
         .iter()
         .filter_map(|&(f, o)| o.map(|o| (f, o)))
         .collect();
-    let typical_width = upper_median(
-        &mut seen
-            .iter()
-            .filter(|(_, o)| o.whole)
-            .map(|(_, o)| o.width_m)
-            .collect::<Vec<f64>>(),
-    );
+    // The median of a size over the whole boxes.
+    let typical_of = |size: fn(&TrackObservation) -> f64| {
+        upper_median(
+            &mut seen
+                .iter()
+                .filter(|(_, o)| o.whole)
+                .map(|(_, o)| size(o))
+                .collect::<Vec<f64>>(),
+        )
+    };
+    let typical_width = typical_of(|o| o.width_m);
     let single =
         |o: &TrackObservation| typical_width.is_none_or(|w| o.width_m <= MERGED_WIDTH_RATIO * w);
     let end = if last {
@@ -410,13 +414,7 @@ fn piece_end(piece: &[(u32, Option<TrackObservation>)], fps: f64, last: bool) ->
         stp += (Vec2::new(o.x_m, o.y_m) - pm) * dt;
     }
     let vel = if stt > 0.0 { stp / stt } else { Vec2::zeros() };
-    let typical = upper_median(
-        &mut seen
-            .iter()
-            .filter(|(_, o)| o.whole)
-            .map(|(_, o)| o.length_m)
-            .collect::<Vec<f64>>(),
-    );
+    let typical = typical_of(|o| o.length_m);
     let misfit_m = match typical {
         Some(typ) => {
             let mut d: Vec<f64> = near
