@@ -359,6 +359,41 @@ struct PieceEnd {
     /// How far the boxes there are from the piece's typical length, m (their centres
     /// may be off by half that).
     misfit_m: f64,
+    /// The same line through the centres that the boxes longer than the typical length
+    /// would have if the vehicle filled their front, and their back (see `Aligned`).
+    aligned: [(Vec2, Vec2); 2],
+}
+
+/// Which end of a box longer than its vehicle the vehicle fills: a box merged with the
+/// ghost the vehicle left behind, or with a vehicle queued behind it, holds it at its
+/// front, and its centre lags by half the excess length and moves slower than the
+/// vehicle; merged with one ahead, at its back.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Aligned {
+    Front,
+    Back,
+}
+
+impl PieceEnd {
+    /// The centre and velocity of the vehicle with the boxes taken as they are (`None`),
+    /// or as aligned to one end.
+    fn state(&self, aligned: Option<Aligned>) -> (Vec2, Vec2) {
+        match aligned {
+            None => (self.pos, self.vel),
+            Some(Aligned::Front) => self.aligned[0],
+            Some(Aligned::Back) => self.aligned[1],
+        }
+    }
+
+    /// The allowance for where the centre is, m: half the misfit for the boxes as they
+    /// are, none for the aligned ones.
+    fn slack(&self, aligned: Option<Aligned>) -> f64 {
+        if aligned.is_none() {
+            0.5 * self.misfit_m
+        } else {
+            0.0
+        }
+    }
 }
 
 /// The state at the end (`last`) or the start of `piece`, `None` with fewer than 5
@@ -400,20 +435,25 @@ fn piece_end(piece: &[(u32, Option<TrackObservation>)], fps: f64, last: bool) ->
     if near.len() < 5 {
         return None;
     }
-    let n = near.len() as f64;
     let t = |f: u32| (f as f64 - f_end as f64) / fps;
-    let tm = near.iter().map(|(f, _)| t(*f)).sum::<f64>() / n;
-    let pm = near
+    let line = |points: &[(f64, Vec2)]| -> (Vec2, Vec2) {
+        let n = points.len() as f64;
+        let tm = points.iter().map(|(t, _)| t).sum::<f64>() / n;
+        let pm = points.iter().fold(Vec2::zeros(), |a, (_, p)| a + p) / n;
+        let (mut stt, mut stp) = (0.0, Vec2::zeros());
+        for (t, p) in points {
+            let dt = t - tm;
+            stt += dt * dt;
+            stp += (p - pm) * dt;
+        }
+        let vel = if stt > 0.0 { stp / stt } else { Vec2::zeros() };
+        (pm - vel * tm, vel)
+    };
+    let centres: Vec<(f64, Vec2)> = near
         .iter()
-        .fold(Vec2::zeros(), |a, (_, o)| a + Vec2::new(o.x_m, o.y_m))
-        / n;
-    let (mut stt, mut stp) = (0.0, Vec2::zeros());
-    for (f, o) in &near {
-        let dt = t(*f) - tm;
-        stt += dt * dt;
-        stp += (Vec2::new(o.x_m, o.y_m) - pm) * dt;
-    }
-    let vel = if stt > 0.0 { stp / stt } else { Vec2::zeros() };
+        .map(|(f, o)| (t(*f), Vec2::new(o.x_m, o.y_m)))
+        .collect();
+    let (pos, vel) = line(&centres);
     let typical = typical_of(|o| o.length_m);
     let misfit_m = match typical {
         Some(typ) => {
@@ -427,11 +467,32 @@ fn piece_end(piece: &[(u32, Option<TrackObservation>)], fps: f64, last: bool) ->
         }
         None => 0.0,
     };
+    // The boxes' axes point the way the piece moves there.
+    let aligned = [1.0, -1.0].map(|sign: f64| {
+        let shifted: Vec<(f64, Vec2)> = near
+            .iter()
+            .map(|(f, o)| {
+                let c = Vec2::new(o.x_m, o.y_m);
+                let excess = typical.map_or(0.0, |typ| o.length_m - typ);
+                let shift = match o.axis_rad {
+                    Some(a) if o.whole && excess > 0.0 => {
+                        let u = Vec2::new(a.cos(), a.sin());
+                        let u = if u.dot(&vel) < 0.0 { -u } else { u };
+                        u * (sign * excess / 2.0)
+                    }
+                    _ => Vec2::zeros(),
+                };
+                (t(*f), c + shift)
+            })
+            .collect();
+        line(&shifted)
+    });
     Some(PieceEnd {
         frame: f_end,
-        pos: pm - vel * tm,
+        pos,
         vel,
         misfit_m,
+        aligned,
     })
 }
 
@@ -462,11 +523,22 @@ fn link_fragments(pieces: Vec<(usize, Piece)>, fps: f64, cfg: &TrackingConfig) -
             if dt > cfg.link_max_gap_s {
                 continue;
             }
-            let expected = ea.pos + (ea.vel + sb.vel) * (dt / 2.0);
-            let miss = (sb.pos - expected).norm();
-            let allowed = cfg.link_m + 0.5 * (ea.misfit_m + sb.misfit_m);
-            let dv = (sb.vel - ea.vel).norm();
-            if miss <= allowed && dv <= cfg.link_dv_mps + cfg.link_accel_mps2 * dt {
+            // The boxes at either end as they are, or as holding the vehicle at one end.
+            let ways = [None, Some(Aligned::Front), Some(Aligned::Back)];
+            let best = ways
+                .iter()
+                .flat_map(|&wa| ways.iter().map(move |&wb| (wa, wb)))
+                .filter_map(|(wa, wb)| {
+                    let ((pa, va), (pb, vb)) = (ea.state(wa), sb.state(wb));
+                    let expected = pa + (va + vb) * (dt / 2.0);
+                    let miss = (pb - expected).norm();
+                    let allowed = cfg.link_m + ea.slack(wa) + sb.slack(wb);
+                    let dv = (vb - va).norm();
+                    (miss <= allowed && dv <= cfg.link_dv_mps + cfg.link_accel_mps2 * dt)
+                        .then_some(miss)
+                })
+                .min_by(f64::total_cmp);
+            if let Some(miss) = best {
                 candidates.push((miss, a, b));
             }
         }
@@ -917,6 +989,33 @@ mod tests {
             &cfg,
         );
         assert_eq!(same.len(), 2);
+    }
+
+    #[test]
+    fn a_vehicle_whose_boxes_held_its_ghost_as_it_drove_off_is_one_track() {
+        let fps = 30.0;
+        // A car 4.5 m long waits at x = 0 for 2 s, then drives east at 4 m/s. For its
+        // first second on the move its boxes also hold the ghost it left (their back
+        // stays at -2.25 m, their front is the car's): their centres lag by half the
+        // distance driven and move at half its speed. Then its own boxes are a new track.
+        let x = |f: u32| 4.0 * (f.saturating_sub(60)) as f64 / fps;
+        let mut waited: Piece = (0..60u32).map(|f| (f, Some(ob(0.0, 0.0, 4.5)))).collect();
+        waited.extend((60..90u32).map(|f| (f, Some(ob(x(f) / 2.0, 0.0, 4.5 + x(f))))));
+        let drove: Piece = (90..150u32)
+            .map(|f| (f, Some(ob(x(f), 0.0, 4.5))))
+            .collect();
+        let cfg = TrackingConfig::default();
+        let linked = link_fragments(vec![(0, waited.clone()), (1, drove)], fps, &cfg);
+        assert_eq!(linked.len(), 1, "the boxes' fronts continue the car");
+        assert_eq!(linked[0].len(), 150);
+        // A car that starts 6 m beyond where the fronts went is another one.
+        let beyond: Piece = (90..150u32)
+            .map(|f| (f, Some(ob(x(f) + 6.0, 0.0, 4.5))))
+            .collect();
+        assert_eq!(
+            link_fragments(vec![(0, waited), (1, beyond)], fps, &cfg).len(),
+            2
+        );
     }
 
     #[test]
