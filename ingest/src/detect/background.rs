@@ -1152,6 +1152,25 @@ mod tests {
         out
     }
 
+    /// The empty road of `seed` and `n` noisy samples of it, sample `k` painted by
+    /// `paint_k(k, pixels)`.
+    fn samples_of(
+        n: usize,
+        seed: u64,
+        paint_k: impl Fn(usize, &mut [u8]),
+    ) -> (Vec<u8>, Vec<Vec<u8>>) {
+        let mut rng = SimRng::new(seed);
+        let empty = road(&mut rng);
+        let samples = (0..n)
+            .map(|k| {
+                let mut f = empty.clone();
+                paint_k(k, &mut f);
+                noisy(&f, &mut rng, 1.0)
+            })
+            .collect();
+        (empty, samples)
+    }
+
     fn noisy(img: &[u8], rng: &mut SimRng, gain: f64) -> Vec<u8> {
         img.iter()
             .map(|&v| match v {
@@ -1267,19 +1286,11 @@ mod tests {
         // Over the whole lane one grey van waits (samples 0..4), then the road shows
         // (4..9), then a white van (9..12): each pixel's median is the grey van, the
         // colour seen most often is the road's.
-        let mut rng = SimRng::new(13);
-        let empty = road(&mut rng);
-        let samples: Vec<Vec<u8>> = (0..12)
-            .map(|k| {
-                let mut f = empty.clone();
-                match k {
-                    0..4 => paint(&mut f, 0, 0, W, H, [120, 122, 128]),
-                    4..9 => {}
-                    _ => paint(&mut f, 0, 0, W, H, [200, 205, 210]),
-                }
-                noisy(&f, &mut rng, 1.0)
-            })
-            .collect();
+        let (_, samples) = samples_of(12, 13, |k, f| match k {
+            0..4 => paint(f, 0, 0, W, H, [120, 122, 128]),
+            4..9 => {}
+            _ => paint(f, 0, 0, W, H, [200, 205, 210]),
+        });
         let medians = per_channel_medians(&samples);
         let nothing = vec![0u8; W * H];
         let p = 10 * W + 30;
@@ -1304,20 +1315,12 @@ mod tests {
         // between passing vehicles (8..27), a grey van waits (27..40). The road is seen
         // most, but less than half the time: the per-channel median takes blue from
         // the road and green and red from the van, a colour no sample showed.
-        let mut rng = SimRng::new(14);
-        let empty = road(&mut rng);
-        let samples: Vec<Vec<u8>> = (0..40)
-            .map(|k| {
-                let mut f = empty.clone();
-                match k {
-                    0..8 => paint(&mut f, 10, 5, 30, 13, [40, 200, 230]),
-                    27.. => paint(&mut f, 10, 5, 30, 13, [120, 118, 130]),
-                    _ if k % 5 == 0 => paint(&mut f, 10, 5, 30, 13, passing(k)),
-                    _ => {}
-                }
-                noisy(&f, &mut rng, 1.0)
-            })
-            .collect();
+        let (empty, samples) = samples_of(40, 14, |k, f| match k {
+            0..8 => paint(f, 10, 5, 30, 13, [40, 200, 230]),
+            27.. => paint(f, 10, 5, 30, 13, [120, 118, 130]),
+            _ if k % 5 == 0 => paint(f, 10, 5, 30, 13, passing(k)),
+            _ => {}
+        });
         let mut image = per_channel_medians(&samples);
         let p = (9 * W + 20) * 3;
         assert!(
