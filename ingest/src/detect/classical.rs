@@ -119,30 +119,49 @@ fn dark_vehicles(
 ) -> opencv::Result<Mat> {
     let mut union = Mat::default();
     core::bitwise_or(vehicles, shadow_like, &mut union, &core::no_array())?;
-    let mut labels = Mat::default();
-    let n = imgproc::connected_components(&union, &mut labels, 8, core::CV_32S)? as usize;
+    let (mut labels, mut stats, mut centroids) = (Mat::default(), Mat::default(), Mat::default());
+    let n = imgproc::connected_components_with_stats(
+        &union,
+        &mut labels,
+        &mut stats,
+        &mut centroids,
+        8,
+        core::CV_32S,
+    )?;
     let (fg, dark) = (vehicles.data_bytes()?, shadow_like.data_bytes()?);
     let label: &[i32] = labels.data_typed()?;
-    let (mut n_fg, mut n_dark) = (vec![0usize; n], vec![0usize; n]);
-    for (p, &l) in label.iter().enumerate() {
-        let l = l as usize;
-        if fg[p] != 0 {
-            n_fg[l] += 1;
-        } else if dark[p] != 0 {
-            n_dark[l] += 1;
+    let width = union.cols() as usize;
+    let mut mask = vec![0u8; label.len()];
+    // Each blob within its bounding box: the blobs are a small part of the frame.
+    for l in 1..n {
+        let stat = |k: i32| -> opencv::Result<usize> { Ok(*stats.at_2d::<i32>(l, k)? as usize) };
+        if stat(imgproc::CC_STAT_AREA)? < min_area_px {
+            continue;
+        }
+        let (x0, y0) = (stat(imgproc::CC_STAT_LEFT)?, stat(imgproc::CC_STAT_TOP)?);
+        let (bw, bh) = (
+            stat(imgproc::CC_STAT_WIDTH)?,
+            stat(imgproc::CC_STAT_HEIGHT)?,
+        );
+        let rows = || (y0..y0 + bh).map(|y| y * width + x0..y * width + x0 + bw);
+        let (mut n_fg, mut n_dark) = (0usize, 0usize);
+        for row in rows() {
+            for p in row.filter(|&p| label[p] == l) {
+                if fg[p] != 0 {
+                    n_fg += 1;
+                } else if dark[p] != 0 {
+                    n_dark += 1;
+                }
+            }
+        }
+        if n_dark >= min_area_px && (n_fg as f64) < max_fg_share * (n_fg + n_dark) as f64 {
+            for row in rows() {
+                for p in row.filter(|&p| label[p] == l) {
+                    mask[p] = 255;
+                }
+            }
         }
     }
-    let keep: Vec<bool> = (0..n)
-        .map(|l| {
-            l != 0
-                && n_dark[l] >= min_area_px
-                && (n_fg[l] as f64) < max_fg_share * (n_fg[l] + n_dark[l]) as f64
-        })
-        .collect();
-    let mask: Vec<u8> = label
-        .iter()
-        .map(|&l| if keep[l as usize] { 255 } else { 0 })
-        .collect();
     mat_from_slice(&mask, 1, vehicles.rows() as usize)
 }
 
@@ -447,25 +466,40 @@ impl ClassicalDetector {
         let half = n.div_ceil(2);
         let (a, b) = fg.split_at_mut(half);
         let classify = |p0: usize, out: &mut [u8]| {
+            let n = out.len();
+            let (vs, ws, bs) = (
+                &v[p0..p0 + n],
+                &w[p0 * 3..(p0 + n) * 3],
+                &bg[p0 * 3..(p0 + n) * 3],
+            );
+            let rs = road.map(|r| &r[p0..p0 + n]);
+            let fg_levels = cfg.fg_levels as f32;
             for (i, o) in out.iter_mut().enumerate() {
-                let p = p0 + i;
-                if v[p] == 0 || road.is_some_and(|r| r[p] == 0) {
+                if vs[i] == 0 || rs.is_some_and(|r| r[i] == 0) {
                     continue;
                 }
-                let (px, bp) = (&w[p * 3..p * 3 + 3], &bg[p * 3..p * 3 + 3]);
-                let mut diff = 0.0f32;
+                let (px, bp) = (&ws[i * 3..i * 3 + 3], &bs[i * 3..i * 3 + 3]);
+                let b = [
+                    (bp[0] as f32 * gain).max(1.0),
+                    (bp[1] as f32 * gain).max(1.0),
+                    (bp[2] as f32 * gain).max(1.0),
+                ];
+                let x = [px[0] as f32, px[1] as f32, px[2] as f32];
+                let diff = (x[0] - b[0])
+                    .abs()
+                    .max((x[1] - b[1]).abs())
+                    .max((x[2] - b[2]).abs());
+                // Most pixels are the background: the ratios only where it changed.
+                if diff <= fg_levels {
+                    continue;
+                }
+                let p = p0 + i;
                 let (mut rmin, mut rmax, mut rsum) = (f32::MAX, f32::MIN, 0.0f32);
                 for c in 0..3 {
-                    let b = (bp[c] as f32 * gain).max(1.0);
-                    let x = px[c] as f32;
-                    diff = diff.max((x - b).abs());
-                    let r = x / b;
+                    let r = x[c] / b[c];
                     rmin = rmin.min(r);
                     rmax = rmax.max(r);
                     rsum += r;
-                }
-                if diff <= cfg.fg_levels as f32 {
-                    continue;
                 }
                 let r = rsum / 3.0;
                 let shadow = r >= cfg.shadow_ratio.0
@@ -513,17 +547,11 @@ impl ClassicalDetector {
             s.spawn(|| classify(0, a));
             classify(half, b);
         });
-        let rows = self.size.height as usize;
+        let classes = mat_from_slice(&fg, 1, self.size.height as usize)?;
         let only = |value: u8| -> opencv::Result<Mat> {
-            let m: Vec<u8> = fg
-                .iter()
-                .map(|&x| if x == value { 255 } else { 0 })
-                .collect();
-            let opened = morph(
-                &mat_from_slice(&m, 1, rows)?,
-                imgproc::MORPH_OPEN,
-                &self.open_kernel,
-            )?;
+            let mut m = Mat::default();
+            core::compare(&classes, &Scalar::all(value as f64), &mut m, core::CMP_EQ)?;
+            let opened = morph(&m, imgproc::MORPH_OPEN, &self.open_kernel)?;
             morph(&opened, imgproc::MORPH_CLOSE, &self.close_kernel)
         };
         let vehicles = only(255)?;
