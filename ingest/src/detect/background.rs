@@ -359,22 +359,57 @@ impl Background {
     }
 }
 
-/// `frame` warped into the reference frame (outside = black).
+/// `frame` warped into the reference frame (outside = black). Only the box around the
+/// frame's footprint is interpolated (a canvas is larger than any one frame); the rest
+/// is black as it would be.
 pub fn warp_to_reference(
     frame: &Mat,
     ref_from_frame: &Homography,
     size: Size,
 ) -> opencv::Result<Mat> {
-    let mut out = Mat::default();
-    imgproc::warp_perspective(
-        frame,
-        &mut out,
-        &crate::cvmat::mat_from_homography(ref_from_frame)?,
-        size,
-        imgproc::INTER_LINEAR,
-        core::BORDER_CONSTANT,
-        Scalar::all(0.0),
-    )?;
+    fn warp(
+        frame: &Mat,
+        src_to_dst: &Homography,
+        dst: &mut impl core::ToOutputArray,
+        dsize: Size,
+    ) -> opencv::Result<()> {
+        imgproc::warp_perspective(
+            frame,
+            dst,
+            &crate::cvmat::mat_from_homography(src_to_dst)?,
+            dsize,
+            imgproc::INTER_LINEAR,
+            core::BORDER_CONSTANT,
+            Scalar::all(0.0),
+        )
+    }
+    let (fw, fh) = (frame.cols() as f64, frame.rows() as f64);
+    let corners: Option<Vec<Vec2>> = [(0.0, 0.0), (fw, 0.0), (fw, fh), (0.0, fh)]
+        .iter()
+        .map(|&(x, y)| ref_from_frame.apply(Vec2::new(x - 0.5, y - 0.5)))
+        .collect();
+    // Interpolation reaches a pixel beyond the footprint's edge.
+    let bounds = corners.map(|c| {
+        let lo = |f: fn(&Vec2) -> f64| c.iter().map(f).fold(f64::MAX, f64::min).floor() as i64 - 2;
+        let hi = |f: fn(&Vec2) -> f64| c.iter().map(f).fold(f64::MIN, f64::max).ceil() as i64 + 2;
+        let (x0, y0) = (lo(|p| p.x).max(0), lo(|p| p.y).max(0));
+        let (x1, y1) = (
+            hi(|p| p.x).min(size.width as i64),
+            hi(|p| p.y).min(size.height as i64),
+        );
+        (x0, y0, x1, y1)
+    });
+    let mut out = Mat::new_size_with_default(size, frame.typ(), Scalar::all(0.0))?;
+    match bounds {
+        Some((x0, y0, x1, y1)) if x1 > x0 && y1 > y0 => {
+            let rect = core::Rect::new(x0 as i32, y0 as i32, (x1 - x0) as i32, (y1 - y0) as i32);
+            let shifted = Homography::translation(-x0 as f64, -y0 as f64).compose(ref_from_frame);
+            let mut roi = Mat::roi_mut(&mut out, rect)?;
+            warp(frame, &shifted, &mut roi, rect.size())?;
+        }
+        Some(_) => {}
+        None => warp(frame, ref_from_frame, &mut out, size)?,
+    }
     Ok(out)
 }
 
@@ -1101,6 +1136,41 @@ mod tests {
 
     const W: usize = 60;
     const H: usize = 40;
+
+    #[test]
+    fn a_frame_warped_within_its_footprint_is_the_whole_warp() {
+        let mut rng = SimRng::new(5);
+        let (fw, fh) = (160usize, 90usize);
+        let pixels: Vec<u8> = (0..fw * fh * 3)
+            .map(|_| rng.gauss(120.0, 50.0).clamp(0.0, 255.0) as u8)
+            .collect();
+        let frame = crate::cvmat::mat_from_slice(&pixels, 3, fh).unwrap();
+        // A drone's drift: shifted, turned a little, a slight tilt; the canvas is larger.
+        let h = Homography(nalgebra::Matrix3::new(
+            0.995, -0.03, 17.3, 0.028, 1.002, 9.6, 2e-5, -1e-5, 1.0,
+        ));
+        let size = Size::new(200, 120);
+        let ours = warp_to_reference(&frame, &h, size).unwrap();
+        let mut whole = Mat::default();
+        imgproc::warp_perspective(
+            &frame,
+            &mut whole,
+            &crate::cvmat::mat_from_homography(&h).unwrap(),
+            size,
+            imgproc::INTER_LINEAR,
+            core::BORDER_CONSTANT,
+            Scalar::all(0.0),
+        )
+        .unwrap();
+        let (a, b) = (ours.data_bytes().unwrap(), whole.data_bytes().unwrap());
+        let worst = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
+        assert!(worst <= 1, "differs by {worst} levels");
+        assert!(a.iter().filter(|&&x| x != 0).count() > fw * fh * 3 * 9 / 10);
+        // A frame mapped off the canvas leaves it black.
+        let away = Homography::translation(500.0, 0.0).compose(&h);
+        let none = warp_to_reference(&frame, &away, size).unwrap();
+        assert!(none.data_bytes().unwrap().iter().all(|&x| x == 0));
+    }
 
     /// A textured grey road, with a lane line.
     fn road(rng: &mut SimRng) -> Vec<u8> {
