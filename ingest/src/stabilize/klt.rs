@@ -70,7 +70,9 @@ impl Alignment {
 
 pub struct KltAligner {
     cfg: KltConfig,
-    reference: Mat,
+    /// The reference's pyramid with its derivatives, built once (LK would rebuild it
+    /// for every frame).
+    reference: Vector<Mat>,
     ref_pts: Vector<Point2f>,
     ref_mean: f64,
     ref_std: f64,
@@ -133,9 +135,20 @@ impl KltAligner {
         )?;
         let (ref_mean, ref_std) = mean_std(&reference)?;
         let size = reference.size()?;
+        let mut pyramid = Vector::<Mat>::new();
+        video::build_optical_flow_pyramid(
+            &reference,
+            &mut pyramid,
+            Size::new(cfg.window_px, cfg.window_px),
+            cfg.pyramid_levels,
+            true,
+            core::BORDER_REFLECT_101,
+            core::BORDER_CONSTANT,
+            true,
+        )?;
         Ok(KltAligner {
             cfg,
-            reference,
+            reference: pyramid,
             ref_pts,
             ref_mean,
             ref_std,
