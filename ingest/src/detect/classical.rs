@@ -119,50 +119,58 @@ fn dark_vehicles(
 ) -> opencv::Result<Mat> {
     let mut union = Mat::default();
     core::bitwise_or(vehicles, shadow_like, &mut union, &core::no_array())?;
-    let (mut labels, mut stats, mut centroids) = (Mat::default(), Mat::default(), Mat::default());
-    let n = imgproc::connected_components_with_stats(
-        &union,
-        &mut labels,
-        &mut stats,
-        &mut centroids,
-        8,
-        core::CV_32S,
-    )?;
+    // Labels alone: OpenCV's per-label statistics cost four times the labelling.
+    let mut labels = Mat::default();
+    let n = imgproc::connected_components(&union, &mut labels, 8, core::CV_32S)? as usize;
     let (fg, dark) = (vehicles.data_bytes()?, shadow_like.data_bytes()?);
     let label: &[i32] = labels.data_typed()?;
-    let width = union.cols() as usize;
+    let set = union.data_bytes()?;
+    let (mut n_fg, mut n_dark) = (vec![0usize; n], vec![0usize; n]);
+    for_each_set(set, |p| {
+        let l = label[p] as usize;
+        if fg[p] != 0 {
+            n_fg[l] += 1;
+        } else if dark[p] != 0 {
+            n_dark[l] += 1;
+        }
+    });
+    let keep: Vec<bool> = (0..n)
+        .map(|l| {
+            l != 0
+                && n_dark[l] >= min_area_px
+                && (n_fg[l] as f64) < max_fg_share * (n_fg[l] + n_dark[l]) as f64
+        })
+        .collect();
     let mut mask = vec![0u8; label.len()];
-    // Each blob within its bounding box: the blobs are a small part of the frame.
-    for l in 1..n {
-        let stat = |k: i32| -> opencv::Result<usize> { Ok(*stats.at_2d::<i32>(l, k)? as usize) };
-        if stat(imgproc::CC_STAT_AREA)? < min_area_px {
+    for_each_set(set, |p| {
+        if keep[label[p] as usize] {
+            mask[p] = 255;
+        }
+    });
+    mat_from_slice(&mask, 1, vehicles.rows() as usize)
+}
+
+/// Calls `f` with the index of every non-zero byte of a sparse mask, skipping runs of
+/// zeros eight at a time.
+fn for_each_set(mask: &[u8], mut f: impl FnMut(usize)) {
+    let chunks = mask.chunks_exact(8);
+    let tail = chunks.remainder().len();
+    for (c, chunk) in chunks.enumerate() {
+        if u64::from_ne_bytes(chunk.try_into().expect("8 bytes")) == 0 {
             continue;
         }
-        let (x0, y0) = (stat(imgproc::CC_STAT_LEFT)?, stat(imgproc::CC_STAT_TOP)?);
-        let (bw, bh) = (
-            stat(imgproc::CC_STAT_WIDTH)?,
-            stat(imgproc::CC_STAT_HEIGHT)?,
-        );
-        let rows = || (y0..y0 + bh).map(|y| y * width + x0..y * width + x0 + bw);
-        let (mut n_fg, mut n_dark) = (0usize, 0usize);
-        for row in rows() {
-            for p in row.filter(|&p| label[p] == l) {
-                if fg[p] != 0 {
-                    n_fg += 1;
-                } else if dark[p] != 0 {
-                    n_dark += 1;
-                }
-            }
-        }
-        if n_dark >= min_area_px && (n_fg as f64) < max_fg_share * (n_fg + n_dark) as f64 {
-            for row in rows() {
-                for p in row.filter(|&p| label[p] == l) {
-                    mask[p] = 255;
-                }
+        for (i, &x) in chunk.iter().enumerate() {
+            if x != 0 {
+                f(c * 8 + i);
             }
         }
     }
-    mat_from_slice(&mask, 1, vehicles.rows() as usize)
+    let start = mask.len() - tail;
+    for (i, &x) in mask[start..].iter().enumerate() {
+        if x != 0 {
+            f(start + i);
+        }
+    }
 }
 
 /// The direction (unit, canvas pixels) in which the vehicles' shadows fall in one
@@ -1277,6 +1285,18 @@ mod tests {
         assert_eq!(found.len(), 2, "{found:?}");
         assert!((found[0].length_px - 120.0).abs() < 3.0, "{found:?}");
         assert!((found[1].length_px - 80.0).abs() < 3.0, "{found:?}");
+    }
+
+    #[test]
+    fn every_set_byte_of_a_sparse_mask_is_visited_once() {
+        let mut mask = vec![0u8; 8 * 40 + 5];
+        let set = [0usize, 7, 8, 9, 100, 319, 320, 324];
+        for &p in &set {
+            mask[p] = 1 + (p % 200) as u8;
+        }
+        let mut seen = Vec::new();
+        for_each_set(&mask, |p| seen.push(p));
+        assert_eq!(seen, set);
     }
 
     #[test]
