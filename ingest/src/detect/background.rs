@@ -204,10 +204,24 @@ impl BackgroundBuilder {
             (self.width, self.height),
             "the canvas grows this reference frame"
         );
-        let samples: Vec<Vec<u8>> = std::mem::take(&mut self.samples)
-            .into_iter()
-            .map(|s| canvas_pixels(s, &canvas))
-            .collect::<opencv::Result<_>>()?;
+        // Each sample onto the canvas, two at a time.
+        let mut samples: Vec<Option<Sample>> =
+            std::mem::take(&mut self.samples).into_iter().map(Some).collect();
+        let half = samples.len().div_ceil(2);
+        let (a, b) = samples.split_at_mut(half);
+        let on_canvas = |part: &mut [Option<Sample>]| -> opencv::Result<Vec<Vec<u8>>> {
+            part.iter_mut()
+                .filter_map(Option::take)
+                .map(|s| canvas_pixels(s, &canvas))
+                .collect()
+        };
+        let (first, second) = std::thread::scope(|sc| {
+            let first = sc.spawn(|| on_canvas(a));
+            let second = on_canvas(b);
+            (first.join().expect("a sample warp thread panicked"), second)
+        });
+        let mut samples = first?;
+        samples.extend(second?);
         self.build_from(samples, canvas)
     }
 
@@ -1116,16 +1130,27 @@ fn local_mean(
 fn counts(samples: &[Vec<u8>], image: &[u8], levels: u8) -> (Vec<u16>, Vec<u16>) {
     let n_px = image.len() / 3;
     let (mut fg, mut valid) = (vec![0u16; n_px], vec![0u16; n_px]);
-    for s in samples {
-        for (i, (q, b)) in s.chunks_exact(3).zip(image.chunks_exact(3)).enumerate() {
-            if is_valid(q) {
-                valid[i] += 1;
-                if differs(q, b, levels) {
-                    fg[i] += 1;
+    // Two halves of the pixels on two threads.
+    let half = n_px.div_ceil(2);
+    let count = |p0: usize, fg: &mut [u16], valid: &mut [u16]| {
+        let image = &image[p0 * 3..(p0 + fg.len()) * 3];
+        for s in samples {
+            let s = &s[p0 * 3..(p0 + fg.len()) * 3];
+            for (i, (q, b)) in s.chunks_exact(3).zip(image.chunks_exact(3)).enumerate() {
+                if is_valid(q) {
+                    valid[i] += 1;
+                    if differs(q, b, levels) {
+                        fg[i] += 1;
+                    }
                 }
             }
         }
-    }
+    };
+    let ((fg_a, fg_b), (valid_a, valid_b)) = (fg.split_at_mut(half), valid.split_at_mut(half));
+    std::thread::scope(|sc| {
+        sc.spawn(|| count(0, fg_a, valid_a));
+        count(half, fg_b, valid_b);
+    });
     (fg, valid)
 }
 
