@@ -324,6 +324,7 @@ impl std::fmt::Display for SomeFailed {
 impl std::error::Error for SomeFailed {}
 
 fn main() -> std::process::ExitCode {
+    keep_frame_buffers();
     init_logging();
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -332,6 +333,20 @@ fn main() -> std::process::ExitCode {
             eprintln!("error: {e:#}");
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+/// Every frame allocates a few canvas-sized buffers (2-30 MB: the warped frame, masks,
+/// labels) on each detection thread. glibc's defaults hand buffers that size back to the
+/// kernel when freed and fault them in again page by page for the next frame, which cost
+/// a fifth of the detection pass in the kernel; kept in the heap below 32 MB, and
+/// trimmed only past 128 MB free, they are reused.
+fn keep_frame_buffers() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets allocator parameters; called before any thread starts.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 128 << 20);
     }
 }
 

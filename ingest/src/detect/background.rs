@@ -205,8 +205,10 @@ impl BackgroundBuilder {
             "the canvas grows this reference frame"
         );
         // Each sample onto the canvas, two at a time.
-        let mut samples: Vec<Option<Sample>> =
-            std::mem::take(&mut self.samples).into_iter().map(Some).collect();
+        let mut samples: Vec<Option<Sample>> = std::mem::take(&mut self.samples)
+            .into_iter()
+            .map(Some)
+            .collect();
         let half = samples.len().div_ceil(2);
         let (a, b) = samples.split_at_mut(half);
         let on_canvas = |part: &mut [Option<Sample>]| -> opencv::Result<Vec<Vec<u8>>> {
