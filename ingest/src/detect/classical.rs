@@ -6,7 +6,9 @@
 //!
 //! Works in reference-frame pixels; the scale (`m_per_px`) turns sizes into classes.
 
-use super::background::{Background, frame_footprint, lum, median_ratio, warp_to_reference};
+use super::background::{
+    Background, frame_footprint, lum, mask_cover, median_ratio, warp_to_reference_within,
+};
 use super::canvas::Canvas;
 use crate::cvmat::{disk, mat_from_slice, morph};
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
@@ -60,6 +62,9 @@ pub struct ClassicalConfig {
     /// share of its class's typical length (the truth scores a vehicle from half of it
     /// in view).
     pub min_truncated_share: f64,
+    /// With a road mask, a frame is warped onto the canvas only within this distance of
+    /// the road (what boxes are completed over beyond their blob lies on the road), m.
+    pub warp_margin_m: f64,
 }
 
 impl ClassicalConfig {
@@ -80,6 +85,7 @@ impl ClassicalConfig {
             split_length_m: 6.6,
             join_gap_m: 1.0,
             min_truncated_share: 0.5,
+            warp_margin_m: 2.0,
         }
     }
 }
@@ -98,6 +104,9 @@ pub struct ClassicalDetector {
     size: Size,
     /// 255 on the road (detections elsewhere are dropped).
     road: Option<Vec<u8>>,
+    /// The canvas rectangles a frame is warped into: those covering the road and its
+    /// margin, or all of the canvas without a road mask.
+    warp_region: Option<Vec<core::Rect>>,
     open_kernel: Mat,
     close_kernel: Mat,
 }
@@ -232,15 +241,28 @@ impl ClassicalDetector {
             Some(m) => Some(m.data_bytes()?.to_vec()),
             None => None,
         };
+        let mut gain_grid = background.canvas.reference_grid(29);
+        let warp_region = match road_mask {
+            Some(m) => {
+                let margin_px = (cfg.warp_margin_m / cfg.m_per_px).ceil() as i32;
+                let near = morph(m, imgproc::MORPH_DILATE, &disk(2 * margin_px + 1)?)?;
+                let near = near.data_bytes()?;
+                // The exposure gain from the pixels that are warped.
+                gain_grid.retain(|&p| near[p] != 0);
+                Some(mask_cover(near, size.width as usize, 16, 32))
+            }
+            None => None,
+        };
         Ok(ClassicalDetector {
             cfg,
             background: background.image.clone(),
             road_colour: background.road_colour.clone(),
             road_typical: background.road_typical.clone(),
             canvas: background.canvas,
-            gain_grid: background.canvas.reference_grid(29),
+            gain_grid,
             size,
             road,
+            warp_region,
             open_kernel: imgproc::get_structuring_element(
                 imgproc::MORPH_RECT,
                 Size::new(3, 3),
@@ -259,7 +281,12 @@ impl ClassicalDetector {
         ref_from_frame: &Homography,
     ) -> opencv::Result<Vec<Detection>> {
         let canvas_from_frame = self.canvas.canvas_from_ref().compose(ref_from_frame);
-        let warped = warp_to_reference(frame_bgr, &canvas_from_frame, self.size)?;
+        let warped = warp_to_reference_within(
+            frame_bgr,
+            &canvas_from_frame,
+            self.size,
+            self.warp_region.as_deref(),
+        )?;
         let valid = frame_footprint(frame_bgr.size()?, &canvas_from_frame, self.size, 1)?;
         let (w, v) = (warped.data_bytes()?, valid.data_bytes()?);
         let gain = frame_gain(w, &self.background, v, &self.gain_grid);
