@@ -1219,19 +1219,24 @@ mod tests {
     const W: usize = 60;
     const H: usize = 40;
 
-    #[test]
-    fn a_frame_warped_within_its_footprint_is_the_whole_warp() {
-        let mut rng = SimRng::new(5);
-        let (fw, fh) = (160usize, 90usize);
-        let pixels: Vec<u8> = (0..fw * fh * 3)
-            .map(|_| rng.gauss(120.0, 50.0).clamp(0.0, 255.0) as u8)
+    /// A 160x90 frame of noise (levels from `min`), the drone's drift into a larger
+    /// canvas (shifted, turned a little, a slight tilt) and that canvas's size.
+    fn drifted_frame(seed: u64, min: f64) -> (Mat, Homography, Size) {
+        let mut rng = SimRng::new(seed);
+        let pixels: Vec<u8> = (0..160 * 90 * 3)
+            .map(|_| rng.gauss(120.0, 50.0).clamp(min, 255.0) as u8)
             .collect();
-        let frame = crate::cvmat::mat_from_slice(&pixels, 3, fh).unwrap();
-        // A drone's drift: shifted, turned a little, a slight tilt; the canvas is larger.
+        let frame = crate::cvmat::mat_from_slice(&pixels, 3, 90).unwrap();
         let h = Homography(nalgebra::Matrix3::new(
             0.995, -0.03, 17.3, 0.028, 1.002, 9.6, 2e-5, -1e-5, 1.0,
         ));
-        let size = Size::new(200, 120);
+        (frame, h, Size::new(200, 120))
+    }
+
+    #[test]
+    fn a_frame_warped_within_its_footprint_is_the_whole_warp() {
+        let (frame, h, size) = drifted_frame(5, 0.0);
+        let (fw, fh) = (160usize, 90usize);
         let ours = warp_to_reference(&frame, &h, size).unwrap();
         let mut whole = Mat::default();
         imgproc::warp_perspective(
@@ -1256,16 +1261,7 @@ mod tests {
 
     #[test]
     fn a_frame_warped_within_a_region_is_the_whole_warp_there_and_black_elsewhere() {
-        let mut rng = SimRng::new(9);
-        let (fw, fh) = (160usize, 90usize);
-        let pixels: Vec<u8> = (0..fw * fh * 3)
-            .map(|_| rng.gauss(120.0, 50.0).clamp(30.0, 255.0) as u8)
-            .collect();
-        let frame = crate::cvmat::mat_from_slice(&pixels, 3, fh).unwrap();
-        let h = Homography(nalgebra::Matrix3::new(
-            0.995, -0.03, 17.3, 0.028, 1.002, 9.6, 2e-5, -1e-5, 1.0,
-        ));
-        let size = Size::new(200, 120);
+        let (frame, h, size) = drifted_frame(9, 30.0);
         // A road: a band across and a diagonal arm.
         let (w, ht) = (size.width as usize, size.height as usize);
         let mut road = vec![0u8; w * ht];
