@@ -294,6 +294,7 @@ impl ClassicalDetector {
         let mut found = self.boxes(frame_index, &mask, &valid)?;
         let dark = shadow_like.data_bytes()?;
         let sun = shadow_side(&found, dark, self.size.width as usize);
+        self.join_over_background(&mut found, (mask.data_bytes()?, dark), w, v, gain);
         let boxes_found = found.clone();
         for d in found.iter_mut().filter(|d| !d.truncated) {
             self.complete_in_background(d, w, v, gain);
@@ -391,23 +392,20 @@ impl ClassicalDetector {
         d.class = class_from_size(d.length_px * k, d.width_px * k);
     }
 
-    /// Lengthens a box over the part of its vehicle that the background holds: a vehicle
-    /// that waited long enough to be partly taken into the background shows as
-    /// foreground only where the road was put back under it. Beyond each end of the box,
-    /// slices across it where the frame matches the background and the background is
-    /// not the road (far from its typical colour) are that vehicle, up to the first slice
-    /// that is not. An end whose run does not stop within the longest vehicle of the
-    /// box's width (another vehicle standing in the background, a queue) is left alone.
-    fn complete_in_background(&self, d: &mut Detection, w: &[u8], v: &[u8], gain: f32) {
-        if self.road_typical.len() != v.len() * 3 {
-            return;
-        }
-        let k = self.cfg.m_per_px;
-        let max_len = if d.width_px * k < 2.3 { 6.2 } else { 13.0 } / k;
-        let along = unit(d.axis_ref_rad);
-        let across = Vec2::new(-along.y, along.x);
+    /// Whether the slice across a box at `at` (`half_w` either side along `across`, canvas
+    /// pixels) shows what the background holds there while the background is not the road
+    /// (far from its typical colour): part of a vehicle the background took in. At least
+    /// 70% of the slice's pixels inside the frame, and half of it inside.
+    fn slice_held(
+        &self,
+        at: Vec2,
+        across: Vec2,
+        half_w: f64,
+        w: &[u8],
+        v: &[u8],
+        gain: f32,
+    ) -> bool {
         let (width, height) = (self.size.width as i64, self.size.height as i64);
-        let half_w = (d.width_px / 2.0 - 1.0).max(1.0);
         let levels = self.cfg.fg_levels as f32;
         let not_road = 2.0 * levels;
         let bg = &self.background;
@@ -429,18 +427,139 @@ impl ClassicalDetector {
             }
             Some(frame_gap <= levels && road_gap > not_road)
         };
-        let slice_held = |at: Vec2| -> bool {
-            let (mut n, mut yes) = (0usize, 0usize);
+        let (mut n, mut yes) = (0usize, 0usize);
+        let mut u = -half_w;
+        while u <= half_w {
+            if let Some(h) = held(at + across * u) {
+                n += 1;
+                yes += usize::from(h);
+            }
+            u += 1.0;
+        }
+        n as f64 >= half_w && yes as f64 >= 0.7 * n as f64
+    }
+
+    /// Joins two boxes in line when the background holds what lies between them: a
+    /// vehicle that stood long enough to be taken into the background and then crept
+    /// forward by less than its length shows as foreground only at its front (on the road
+    /// it moved onto) and where its own markings moved against the background's (a bus's
+    /// roof units); between them the frame matches the background. From one centre to the
+    /// other every slice across must be foreground (`mask`), darkened evenly (`dark`: a
+    /// black vehicle on the road reads so) or held (two misses in a row
+    /// allowed, as in completion) and at least three held: road between them (a queue's
+    /// gap), or markings with road between (a crosswalk), is neither. The boxes must lie
+    /// along the line through their centres (side by side they lie across it), and their
+    /// union be no longer than a bus.
+    fn join_over_background(
+        &self,
+        found: &mut Vec<Detection>,
+        (mask, dark): (&[u8], &[u8]),
+        w: &[u8],
+        v: &[u8],
+        gain: f32,
+    ) {
+        if self.road_typical.len() != v.len() * 3 {
+            return;
+        }
+        let k = self.cfg.m_per_px;
+        let max_turn = 20f64.to_radians();
+        let width = self.size.width as i64;
+        let covered = |at: Vec2, across: Vec2, half_w: f64| {
+            let (mut n, mut set) = (0usize, 0usize);
             let mut u = -half_w;
             while u <= half_w {
-                if let Some(h) = held(at + across * u) {
+                let q = at + across * u;
+                let (x, y) = (q.x.round() as i64, q.y.round() as i64);
+                let p = (y * width + x) as usize;
+                if x >= 0 && y >= 0 && x < width && p < mask.len() {
                     n += 1;
-                    yes += usize::from(h);
+                    set += usize::from(mask[p] != 0 || dark[p] != 0);
                 }
                 u += 1.0;
             }
-            n as f64 >= half_w && yes as f64 >= 0.7 * n as f64
+            n > 0 && set * 2 >= n
         };
+        loop {
+            let mut joined = None;
+            'search: for i in 0..found.len() {
+                for j in i + 1..found.len() {
+                    let (a, b) = (&found[i], &found[j]);
+                    if a.truncated || b.truncated {
+                        continue;
+                    }
+                    let offset = b.center() - a.center();
+                    let apart = offset.norm();
+                    if apart < 1.0 || apart * k > 13.0 {
+                        continue;
+                    }
+                    let along = offset / apart;
+                    let line = along.y.atan2(along.x);
+                    if fold_axis(a.axis_ref_rad - line).abs() > max_turn
+                        || fold_axis(b.axis_ref_rad - line).abs() > max_turn
+                    {
+                        continue;
+                    }
+                    let across = Vec2::new(-along.y, along.x);
+                    // Along the line from a's centre: a's back end to b's front end.
+                    let (lo, hi) = (-a.length_px / 2.0, apart + b.length_px / 2.0);
+                    let wide = a.width_px.max(b.width_px);
+                    if (hi - lo) * k > 13.0 || wide * k > MAX_VEHICLE_WIDTH_M {
+                        continue;
+                    }
+                    let half_w = (a.width_px.min(b.width_px) / 2.0 - 1.0).max(1.0);
+                    let (mut t, mut misses, mut held, mut one) = (0.0, 0, 0, true);
+                    while t <= apart && one {
+                        let at = a.center() + along * t;
+                        if covered(at, across, half_w) {
+                            misses = 0;
+                        } else if self.slice_held(at, across, half_w, w, v, gain) {
+                            held += 1;
+                            misses = 0;
+                        } else {
+                            misses += 1;
+                            one = misses < 3;
+                        }
+                        t += 1.0;
+                    }
+                    if one && held >= 3 {
+                        let centre = a.center() + along * ((lo + hi) / 2.0);
+                        joined = Some((i, j, centre, line, hi - lo, wide));
+                        break 'search;
+                    }
+                }
+            }
+            let Some((i, j, centre, axis, length, wide)) = joined else {
+                return;
+            };
+            let b = found.swap_remove(j);
+            let a = &mut found[i];
+            a.x_ref_px = centre.x;
+            a.y_ref_px = centre.y;
+            a.axis_ref_rad = fold_axis(axis);
+            a.length_px = length;
+            a.width_px = wide;
+            a.score = a.score.max(b.score);
+            a.class = class_from_size(length * k, wide * k);
+        }
+    }
+
+    /// Lengthens a box over the part of its vehicle that the background holds: a vehicle
+    /// that waited long enough to be partly taken into the background shows as
+    /// foreground only where the road was put back under it. Beyond each end of the box,
+    /// slices across it where the frame matches the background and the background is
+    /// not the road (far from its typical colour) are that vehicle, up to the first slice
+    /// that is not. An end whose run does not stop within the longest vehicle of the
+    /// box's width (another vehicle standing in the background, a queue) is left alone.
+    fn complete_in_background(&self, d: &mut Detection, w: &[u8], v: &[u8], gain: f32) {
+        if self.road_typical.len() != v.len() * 3 {
+            return;
+        }
+        let k = self.cfg.m_per_px;
+        let max_len = if d.width_px * k < 2.3 { 6.2 } else { 13.0 } / k;
+        let along = unit(d.axis_ref_rad);
+        let across = Vec2::new(-along.y, along.x);
+        let half_w = (d.width_px / 2.0 - 1.0).max(1.0);
+        let slice_held = |at: Vec2| self.slice_held(at, across, half_w, w, v, gain);
         let mut grown = [0.0f64; 2];
         for (i, sign) in [1.0f64, -1.0].into_iter().enumerate() {
             let room = max_len - d.length_px - grown[0];
@@ -1148,6 +1267,58 @@ mod tests {
         let found = found_with(cfg);
         assert_eq!(found.len(), 1, "{found:?}");
         assert!(found[0].x_ref_px > 100.0, "{found:?}");
+    }
+
+    /// Paints `colour` (BGR) over x in `xs`, rows 50..75 (a bus's 2.5 m), of a W x H image.
+    fn paint(img: &mut [u8], xs: std::ops::Range<i32>, colour: [u8; 3]) {
+        for y in 50..75 {
+            for x in xs.clone() {
+                let p = ((y * W + x) * 3) as usize;
+                img[p..p + 3].copy_from_slice(&colour);
+            }
+        }
+    }
+
+    #[test]
+    fn a_bus_that_crept_forward_out_of_the_background_is_one_box() {
+        const BODY: [u8; 3] = [30, 30, 150];
+        const ROOF: [u8; 3] = [235, 235, 235];
+        let road = vec![100u8; (W * H * 3) as usize];
+        // The background holds the bus where it waited (x 30..140); it then moved 3 m on.
+        let mut image = road.clone();
+        paint(&mut image, 30..140, BODY);
+        let mut frame = road.clone();
+        paint(&mut frame, 60..170, BODY);
+        // Its roof units where the background shows plain roof.
+        paint(&mut frame, 70..100, ROOF);
+        let detect = |image: &[u8], frame: &[u8]| {
+            let mut bg = background(image.to_vec(), vec![0; (W * H * 3) as usize]);
+            bg.road_typical = road.clone();
+            let d = ClassicalDetector::new(&bg, None, ClassicalConfig::new(0.1)).unwrap();
+            let frame = mat_from_slice(frame, 3, H as usize).unwrap();
+            d.detect(0, &frame, &Homography::identity()).unwrap()
+        };
+        // Foreground at the roof unit and the front only; the background between them.
+        let found = detect(&image, &frame);
+        assert_eq!(found.len(), 1, "{found:?}");
+        // From the roof units' back to the front (x 70..170), less the blur's spread.
+        let bus = &found[0];
+        assert!((bus.length_px - 98.0).abs() < 2.0, "{bus:?}");
+        assert!((bus.x_ref_px - 120.0).abs() < 2.0, "{bus:?}");
+        // Two vehicles with the road between them stay two.
+        let mut two = road.clone();
+        paint(&mut two, 70..100, ROOF);
+        paint(&mut two, 140..170, BODY);
+        assert_eq!(detect(&road, &two).len(), 2);
+        // So do two over a crosswalk (stripes of 0.5 m the background holds too).
+        let mut crossing = road.clone();
+        for x in (100..140).step_by(10) {
+            paint(&mut crossing, x..x + 5, ROOF);
+        }
+        let mut two = crossing.clone();
+        paint(&mut two, 70..100, ROOF);
+        paint(&mut two, 140..170, BODY);
+        assert_eq!(detect(&crossing, &two).len(), 2);
     }
 
     #[test]
