@@ -50,9 +50,10 @@ pub struct ClassicalConfig {
     pub ghost_levels: f32,
     /// Blobs smaller than this are noise, m².
     pub min_area_m2: f64,
-    /// Whole boxes narrower than this are no vehicle of ours (a strip of a car under a
-    /// tree, an edge of a shadow; motorcycles, about 0.8 m wide, need a trained
-    /// detector), m.
+    /// Boxes narrower than this are no vehicle of ours (a strip of a car under a tree, an
+    /// edge of a shadow, a sliver along a lane line at the frame's border; motorcycles,
+    /// about 0.8 m wide, need a trained detector), unless the frame's border cut them
+    /// lengthwise, m.
     pub min_width_m: f64,
     /// A blob narrower than a truck and longer than this is split at its necks, m.
     pub split_length_m: f64,
@@ -738,6 +739,7 @@ impl ClassicalDetector {
         )?;
         let k = self.cfg.m_per_px;
         let min_area_px = self.cfg.min_area_m2 / (k * k);
+        let min_width_px = self.cfg.min_width_m / k;
         // Pieces down to a fifth of the minimum: a hood cut off by a windscreen that
         // looked like a shadow is one.
         let mut blobs: Vec<Blob> = Vec::new();
@@ -769,14 +771,17 @@ impl ClassicalDetector {
                 let shrink = 2.0 * self.cfg.edge_spread_px;
                 piece.0.length = (piece.0.length - shrink).max(1.0);
                 piece.0.width = (piece.0.width - shrink).max(1.0);
-                let truncated = touches_border(&piece.1, valid)?;
+                let contact = border_contact(&piece.1, valid)?;
+                let truncated = !contact.is_empty();
+                // Narrower than any vehicle: only what the border cut lengthwise.
+                if piece.0.width < min_width_px && !cut_lengthwise(&contact, piece.0.axis) {
+                    continue;
+                }
                 if let Some(d) = self.detection(frame, piece.0, &piece.1, truncated) {
                     out.push(d);
                 }
             }
         }
-        let min_width_px = self.cfg.min_width_m / self.cfg.m_per_px;
-        out.retain(|d| d.truncated || d.width_px >= min_width_px);
         Ok(out)
     }
 
@@ -1060,18 +1065,37 @@ fn necks(profile: &[u32], min_piece: usize) -> Vec<usize> {
 }
 
 /// Whether a blob reaches the edge of what the frame shows.
-fn touches_border(points: &[Vec2], valid: &Mat) -> opencv::Result<bool> {
+/// The border points of a blob that lie within 2 px of the frame's border (of `valid`).
+fn border_contact(points: &[Vec2], valid: &Mat) -> opencv::Result<Vec<Vec2>> {
     let (w, h) = (valid.cols(), valid.rows());
+    let mut out = Vec::new();
     for p in points {
         let (x, y) = (p.x as i32, p.y as i32);
         for (dx, dy) in [(-2, 0), (2, 0), (0, -2), (0, 2)] {
             let (nx, ny) = (x + dx, y + dy);
             if nx < 0 || ny < 0 || nx >= w || ny >= h || *valid.at_2d::<u8>(ny, nx)? == 0 {
-                return Ok(true);
+                out.push(*p);
+                break;
             }
         }
     }
-    Ok(false)
+    Ok(out)
+}
+
+/// Whether the frame's border cuts a box along its length (the contact points spread
+/// farther along its axis than across it): what shows of a vehicle driving beside the
+/// border is narrower than the vehicle, what shows of one crossing it is not.
+fn cut_lengthwise(contact: &[Vec2], axis_rad: f64) -> bool {
+    let along = unit(axis_rad);
+    let across = Vec2::new(-along.y, along.x);
+    let spread = |d: Vec2| {
+        let (lo, hi) = contact
+            .iter()
+            .map(|p| p.dot(&d))
+            .fold((f64::MAX, f64::MIN), |(l, h), t| (l.min(t), h.max(t)));
+        hi - lo
+    };
+    !contact.is_empty() && spread(along) > spread(across)
 }
 
 /// The frame's exposure relative to the background: the median luminance ratio over a
@@ -1267,6 +1291,39 @@ mod tests {
         let found = found_with(cfg);
         assert_eq!(found.len(), 1, "{found:?}");
         assert!(found[0].x_ref_px > 100.0, "{found:?}");
+    }
+
+    #[test]
+    fn a_sliver_at_the_border_is_no_vehicle_but_a_vehicle_cut_lengthwise_is() {
+        // The frame covers x >= 10 and y >= 10 of the canvas.
+        let mut valid = all_valid();
+        imgproc::rectangle(
+            &mut valid,
+            Rect::new(0, 0, W, 10),
+            Scalar::all(0.0),
+            -1,
+            imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
+        imgproc::rectangle(
+            &mut valid,
+            Rect::new(0, 0, 10, H),
+            Scalar::all(0.0),
+            -1,
+            imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
+        // A strip 0.4 m wide along a lane, out of the left border; a car beside the top
+        // border with 1 m of its width in view.
+        let m = mask(&[(10, 60, 40, 4), (100, 10, 45, 10)]);
+        let found = detector().boxes(0, &m, &valid).unwrap();
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert!(
+            found[0].truncated && (found[0].x_ref_px - 122.0).abs() < 2.0,
+            "{found:?}"
+        );
     }
 
     /// Paints `colour` (BGR) over x in `xs`, rows 50..75 (a bus's 2.5 m), of a W x H image.
