@@ -393,10 +393,56 @@ impl ClassicalDetector {
         d.class = class_from_size(d.length_px * k, d.width_px * k);
     }
 
-    /// Whether the slice across a box at `at` (`half_w` either side along `across`, canvas
-    /// pixels) shows what the background holds there while the background is not the road
-    /// (far from its typical colour): part of a vehicle the background took in. At least
-    /// 70% of the slice's pixels inside the frame, and half of it inside.
+    /// Whether canvas pixel `p` shows what the background holds there while the background
+    /// is not the road (far from its typical colour): part of a vehicle the background
+    /// took in. `None` outside the frame or where the road's colour is unknown.
+    fn held_at(&self, p: usize, w: &[u8], v: &[u8], gain: f32) -> Option<bool> {
+        let rt = &self.road_typical[p * 3..p * 3 + 3];
+        if v[p] == 0 || rt[0] == 0 {
+            return None;
+        }
+        let levels = self.cfg.fg_levels as f32;
+        let (mut frame_gap, mut road_gap) = (0.0f32, 0.0f32);
+        for c in 0..3 {
+            let b = self.background[p * 3 + c] as f32 * gain;
+            frame_gap = frame_gap.max((w[p * 3 + c] as f32 - b).abs());
+            road_gap = road_gap.max((b - rt[c] as f32 * gain).abs());
+        }
+        Some(frame_gap <= levels && road_gap > 2.0 * levels)
+    }
+
+    /// The share of the slice across a box at `at` (`half_w` either side along `across`,
+    /// canvas pixels) for which `vehicle` holds, over the pixels where it says anything;
+    /// `None` when that is under half the slice.
+    fn slice_share(
+        &self,
+        at: Vec2,
+        across: Vec2,
+        half_w: f64,
+        vehicle: impl Fn(usize) -> Option<bool>,
+    ) -> Option<f64> {
+        let (width, height) = (self.size.width as i64, self.size.height as i64);
+        let (mut n, mut yes) = (0usize, 0usize);
+        let mut u = -half_w;
+        while u <= half_w {
+            let q = at + across * u;
+            let (x, y) = (q.x.round() as i64, q.y.round() as i64);
+            if x >= 0
+                && y >= 0
+                && x < width
+                && y < height
+                && let Some(h) = vehicle((y * width + x) as usize)
+            {
+                n += 1;
+                yes += usize::from(h);
+            }
+            u += 1.0;
+        }
+        (n as f64 >= half_w).then(|| yes as f64 / n as f64)
+    }
+
+    /// Whether at least 70% of the slice across a box at `at` is held by the background
+    /// ([`Self::held_at`]).
     fn slice_held(
         &self,
         at: Vec2,
@@ -406,51 +452,22 @@ impl ClassicalDetector {
         v: &[u8],
         gain: f32,
     ) -> bool {
-        let (width, height) = (self.size.width as i64, self.size.height as i64);
-        let levels = self.cfg.fg_levels as f32;
-        let not_road = 2.0 * levels;
-        let bg = &self.background;
-        let held = |q: Vec2| -> Option<bool> {
-            let (x, y) = (q.x.round() as i64, q.y.round() as i64);
-            if x < 0 || y < 0 || x >= width || y >= height {
-                return None;
-            }
-            let p = (y * width + x) as usize;
-            let rt = &self.road_typical[p * 3..p * 3 + 3];
-            if v[p] == 0 || rt[0] == 0 {
-                return None;
-            }
-            let (mut frame_gap, mut road_gap) = (0.0f32, 0.0f32);
-            for c in 0..3 {
-                let b = bg[p * 3 + c] as f32 * gain;
-                frame_gap = frame_gap.max((w[p * 3 + c] as f32 - b).abs());
-                road_gap = road_gap.max((b - rt[c] as f32 * gain).abs());
-            }
-            Some(frame_gap <= levels && road_gap > not_road)
-        };
-        let (mut n, mut yes) = (0usize, 0usize);
-        let mut u = -half_w;
-        while u <= half_w {
-            if let Some(h) = held(at + across * u) {
-                n += 1;
-                yes += usize::from(h);
-            }
-            u += 1.0;
-        }
-        n as f64 >= half_w && yes as f64 >= 0.7 * n as f64
+        self.slice_share(at, across, half_w, |p| self.held_at(p, w, v, gain))
+            .is_some_and(|s| s >= 0.7)
     }
 
     /// Joins two boxes in line when the background holds what lies between them: a
     /// vehicle that stood long enough to be taken into the background and then crept
     /// forward by less than its length shows as foreground only at its front (on the road
     /// it moved onto) and where its own markings moved against the background's (a bus's
-    /// roof units); between them the frame matches the background. From one centre to the
-    /// other every slice across must be foreground (`mask`), darkened evenly (`dark`: a
-    /// black vehicle on the road reads so) or held (two misses in a row
-    /// allowed, as in completion) and at least three held: road between them (a queue's
-    /// gap), or markings with road between (a crosswalk), is neither. The boxes must lie
-    /// along the line through their centres (side by side they lie across it), and their
-    /// union be no longer than a bus.
+    /// roof units), and a partly restored background leaves holes in a waiting one; in
+    /// between, the frame matches the background. From one centre to the other every
+    /// slice across must be vehicle — half of it foreground (`mask`) or darkened evenly
+    /// (`dark`: a black vehicle on the road reads so), or 70% of it either or held by the
+    /// background (two misses in a row allowed, as in completion) — and at least three
+    /// slices 30% held: road between them (a queue's gap), or markings with road between
+    /// (a crosswalk), is no vehicle. The boxes must lie along the line through their
+    /// centres (side by side they lie across it), and their union be no longer than a bus.
     fn join_over_background(
         &self,
         found: &mut Vec<Detection>,
@@ -464,21 +481,14 @@ impl ClassicalDetector {
         }
         let k = self.cfg.m_per_px;
         let max_turn = 20f64.to_radians();
-        let width = self.size.width as i64;
-        let covered = |at: Vec2, across: Vec2, half_w: f64| {
-            let (mut n, mut set) = (0usize, 0usize);
-            let mut u = -half_w;
-            while u <= half_w {
-                let q = at + across * u;
-                let (x, y) = (q.x.round() as i64, q.y.round() as i64);
-                let p = (y * width + x) as usize;
-                if x >= 0 && y >= 0 && x < width && p < mask.len() {
-                    n += 1;
-                    set += usize::from(mask[p] != 0 || dark[p] != 0);
-                }
-                u += 1.0;
+        // Vehicle: foreground, darkened evenly, or held by the background.
+        let vehicle = |p: usize| {
+            let held = self.held_at(p, w, v, gain);
+            if mask[p] != 0 || dark[p] != 0 {
+                Some(true)
+            } else {
+                held
             }
-            n > 0 && set * 2 >= n
         };
         loop {
             let mut joined = None;
@@ -511,11 +521,15 @@ impl ClassicalDetector {
                     let (mut t, mut misses, mut held, mut one) = (0.0, 0, 0, true);
                     while t <= apart && one {
                         let at = a.center() + along * t;
-                        if covered(at, across, half_w) {
+                        let share = |f: &dyn Fn(usize) -> Option<bool>| {
+                            self.slice_share(at, across, half_w, f).unwrap_or(0.0)
+                        };
+                        let fg = |p: usize| Some(mask[p] != 0 || dark[p] != 0);
+                        if share(&fg) >= 0.5 || share(&vehicle) >= 0.7 {
                             misses = 0;
-                        } else if self.slice_held(at, across, half_w, w, v, gain) {
-                            held += 1;
-                            misses = 0;
+                            if share(&|p| self.held_at(p, w, v, gain)) >= 0.3 {
+                                held += 1;
+                            }
                         } else {
                             misses += 1;
                             one = misses < 3;
