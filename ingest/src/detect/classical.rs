@@ -115,6 +115,34 @@ pub struct ClassicalDetector {
 /// In the foreground's first pass, a pixel darkened evenly (a shadow or a dark vehicle).
 const SHADOW_LIKE: u8 = 128;
 
+/// One frame on the canvas as the box refinements see it.
+struct FramePixels<'a> {
+    /// The frame warped onto the canvas, BGR.
+    warped: &'a [u8],
+    /// 255 inside the frame.
+    valid: &'a [u8],
+    /// The foreground (vehicles) and what is darkened evenly besides.
+    mask: &'a [u8],
+    dark: &'a [u8],
+    /// The frame's exposure relative to the background.
+    gain: f32,
+}
+
+/// The shares of a slice across a box that are foreground (or darkened evenly) and, of
+/// the rest, held by the background ([`ClassicalDetector::held_at`]).
+#[derive(Debug, Clone, Copy)]
+struct SliceCensus {
+    foreground: f64,
+    held: f64,
+}
+
+impl SliceCensus {
+    /// Foreground, dark or held: vehicle.
+    fn vehicle(&self) -> f64 {
+        self.foreground + self.held
+    }
+}
+
 /// The dark vehicles among the shadow-like blobs (255 in the mask returned): a blob of
 /// the union of `vehicles` and `shadow_like` holding at least `min_area_px` shadow-like
 /// pixels and less than `max_fg_share` of vehicle pixels. A shadow touches the vehicle
@@ -295,10 +323,17 @@ impl ClassicalDetector {
         let mut found = self.boxes(frame_index, &mask, &valid)?;
         let dark = shadow_like.data_bytes()?;
         let sun = shadow_side(&found, dark, self.size.width as usize);
-        self.join_over_background(&mut found, (mask.data_bytes()?, dark), w, v, gain);
+        let px = FramePixels {
+            warped: w,
+            valid: v,
+            mask: mask.data_bytes()?,
+            dark,
+            gain,
+        };
+        self.join_over_background(&mut found, &px);
         let boxes_found = found.clone();
         for d in found.iter_mut().filter(|d| !d.truncated) {
-            self.complete_in_background(d, w, v, gain);
+            self.complete_in_background(d, &px);
             if let Some(sun) = sun {
                 self.extend_over_glass(d, dark, mask.data_bytes()?, sun, &boxes_found);
             }
@@ -411,49 +446,48 @@ impl ClassicalDetector {
         Some(frame_gap <= levels && road_gap > 2.0 * levels)
     }
 
-    /// The share of the slice across a box at `at` (`half_w` either side along `across`,
-    /// canvas pixels) for which `vehicle` holds, over the pixels where it says anything;
-    /// `None` when that is under half the slice.
-    fn slice_share(
+    /// What the slice across a box at `at` (`half_w` either side along `across`, canvas
+    /// pixels) is made of, over its pixels inside the frame; `None` when under half of
+    /// it is.
+    fn slice_census(
         &self,
         at: Vec2,
         across: Vec2,
         half_w: f64,
-        vehicle: impl Fn(usize) -> Option<bool>,
-    ) -> Option<f64> {
+        px: &FramePixels,
+    ) -> Option<SliceCensus> {
+        let FramePixels {
+            warped: w,
+            valid: v,
+            mask,
+            dark,
+            gain,
+        } = *px;
         let (width, height) = (self.size.width as i64, self.size.height as i64);
-        let (mut n, mut yes) = (0usize, 0usize);
+        let (mut n, mut fg, mut held) = (0usize, 0usize, 0usize);
         let mut u = -half_w;
         while u <= half_w {
             let q = at + across * u;
             let (x, y) = (q.x.round() as i64, q.y.round() as i64);
-            if x >= 0
-                && y >= 0
-                && x < width
-                && y < height
-                && let Some(h) = vehicle((y * width + x) as usize)
-            {
-                n += 1;
-                yes += usize::from(h);
-            }
             u += 1.0;
+            if x < 0 || y < 0 || x >= width || y >= height {
+                continue;
+            }
+            let p = (y * width + x) as usize;
+            if v[p] == 0 {
+                continue;
+            }
+            n += 1;
+            if mask[p] != 0 || dark[p] != 0 {
+                fg += 1;
+            } else if self.held_at(p, w, v, gain) == Some(true) {
+                held += 1;
+            }
         }
-        (n as f64 >= half_w).then(|| yes as f64 / n as f64)
-    }
-
-    /// Whether at least 70% of the slice across a box at `at` is held by the background
-    /// ([`Self::held_at`]).
-    fn slice_held(
-        &self,
-        at: Vec2,
-        across: Vec2,
-        half_w: f64,
-        w: &[u8],
-        v: &[u8],
-        gain: f32,
-    ) -> bool {
-        self.slice_share(at, across, half_w, |p| self.held_at(p, w, v, gain))
-            .is_some_and(|s| s >= 0.7)
+        (n as f64 >= half_w && n > 0).then(|| SliceCensus {
+            foreground: fg as f64 / n as f64,
+            held: held as f64 / n as f64,
+        })
     }
 
     /// Joins two boxes in line when the background holds what lies between them: a
@@ -468,28 +502,12 @@ impl ClassicalDetector {
     /// slices 30% held: road between them (a queue's gap), or markings with road between
     /// (a crosswalk), is no vehicle. The boxes must lie along the line through their
     /// centres (side by side they lie across it), and their union be no longer than a bus.
-    fn join_over_background(
-        &self,
-        found: &mut Vec<Detection>,
-        (mask, dark): (&[u8], &[u8]),
-        w: &[u8],
-        v: &[u8],
-        gain: f32,
-    ) {
-        if self.road_typical.len() != v.len() * 3 {
+    fn join_over_background(&self, found: &mut Vec<Detection>, px: &FramePixels) {
+        if self.road_typical.len() != px.valid.len() * 3 {
             return;
         }
         let k = self.cfg.m_per_px;
         let max_turn = 20f64.to_radians();
-        // Vehicle: foreground, darkened evenly, or held by the background.
-        let vehicle = |p: usize| {
-            let held = self.held_at(p, w, v, gain);
-            if mask[p] != 0 || dark[p] != 0 {
-                Some(true)
-            } else {
-                held
-            }
-        };
         loop {
             let mut joined = None;
             'search: for i in 0..found.len() {
@@ -521,13 +539,15 @@ impl ClassicalDetector {
                     let (mut t, mut misses, mut held, mut one) = (0.0, 0, 0, true);
                     while t <= apart && one {
                         let at = a.center() + along * t;
-                        let share = |f: &dyn Fn(usize) -> Option<bool>| {
-                            self.slice_share(at, across, half_w, f).unwrap_or(0.0)
-                        };
-                        let fg = |p: usize| Some(mask[p] != 0 || dark[p] != 0);
-                        if share(&fg) >= 0.5 || share(&vehicle) >= 0.7 {
+                        let census =
+                            self.slice_census(at, across, half_w, px)
+                                .unwrap_or(SliceCensus {
+                                    foreground: 0.0,
+                                    held: 0.0,
+                                });
+                        if census.foreground >= 0.5 || census.vehicle() >= 0.7 {
                             misses = 0;
-                            if share(&|p| self.held_at(p, w, v, gain)) >= 0.3 {
+                            if census.held >= 0.3 {
                                 held += 1;
                             }
                         } else {
@@ -562,11 +582,13 @@ impl ClassicalDetector {
     /// that waited long enough to be partly taken into the background shows as
     /// foreground only where the road was put back under it. Beyond each end of the box,
     /// slices across it where the frame matches the background and the background is
-    /// not the road (far from its typical colour) are that vehicle, up to the first slice
-    /// that is not. An end whose run does not stop within the longest vehicle of the
+    /// not the road (far from its typical colour: held) are that vehicle, up to the first
+    /// slice that is not: 70% held, or 70% foreground, dark or held with 30% held (the
+    /// background took the vehicle in with holes; another vehicle's foreground alone
+    /// does not count). An end whose run does not stop within the longest vehicle of the
     /// box's width (another vehicle standing in the background, a queue) is left alone.
-    fn complete_in_background(&self, d: &mut Detection, w: &[u8], v: &[u8], gain: f32) {
-        if self.road_typical.len() != v.len() * 3 {
+    fn complete_in_background(&self, d: &mut Detection, px: &FramePixels) {
+        if self.road_typical.len() != px.valid.len() * 3 {
             return;
         }
         let k = self.cfg.m_per_px;
@@ -574,7 +596,12 @@ impl ClassicalDetector {
         let along = unit(d.axis_ref_rad);
         let across = Vec2::new(-along.y, along.x);
         let half_w = (d.width_px / 2.0 - 1.0).max(1.0);
-        let slice_held = |at: Vec2| self.slice_held(at, across, half_w, w, v, gain);
+        // Held, or vehicle with a good part of it held (a waiting vehicle the background
+        // took in with holes); not another vehicle's foreground alone.
+        let slice_held = |at: Vec2| {
+            self.slice_census(at, across, half_w, px)
+                .is_some_and(|c| c.held >= 0.7 || (c.vehicle() >= 0.7 && c.held >= 0.3))
+        };
         let mut grown = [0.0f64; 2];
         for (i, sign) in [1.0f64, -1.0].into_iter().enumerate() {
             let room = max_len - d.length_px - grown[0];
