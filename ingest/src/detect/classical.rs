@@ -134,6 +134,9 @@ struct FramePixels<'a> {
 struct SliceCensus {
     foreground: f64,
     held: f64,
+    /// The share held over the pixels whose road colour is known (at least half the
+    /// slice), the masks aside.
+    held_known: Option<f64>,
 }
 
 impl SliceCensus {
@@ -465,6 +468,8 @@ impl ClassicalDetector {
         } = *px;
         let (width, height) = (self.size.width as i64, self.size.height as i64);
         let (mut n, mut fg, mut held) = (0usize, 0usize, 0usize);
+        // Over the pixels whose road colour is known, held whatever the masks say.
+        let (mut known, mut held_any) = (0usize, 0usize);
         let mut u = -half_w;
         while u <= half_w {
             let q = at + across * u;
@@ -478,15 +483,21 @@ impl ClassicalDetector {
                 continue;
             }
             n += 1;
+            let h = self.held_at(p, w, v, gain);
+            if let Some(h) = h {
+                known += 1;
+                held_any += usize::from(h);
+            }
             if mask[p] != 0 || dark[p] != 0 {
                 fg += 1;
-            } else if self.held_at(p, w, v, gain) == Some(true) {
+            } else if h == Some(true) {
                 held += 1;
             }
         }
         (n as f64 >= half_w && n > 0).then(|| SliceCensus {
             foreground: fg as f64 / n as f64,
             held: held as f64 / n as f64,
+            held_known: (known as f64 >= half_w).then(|| held_any as f64 / known as f64),
         })
     }
 
@@ -544,6 +555,7 @@ impl ClassicalDetector {
                                 .unwrap_or(SliceCensus {
                                     foreground: 0.0,
                                     held: 0.0,
+                                    held_known: None,
                                 });
                         if census.foreground >= 0.5 || census.vehicle() >= 0.7 {
                             misses = 0;
@@ -583,9 +595,8 @@ impl ClassicalDetector {
     /// foreground only where the road was put back under it. Beyond each end of the box,
     /// slices across it where the frame matches the background and the background is
     /// not the road (far from its typical colour: held) are that vehicle, up to the first
-    /// slice that is not: 70% held, or 70% foreground, dark or held with 30% held (the
-    /// background took the vehicle in with holes; another vehicle's foreground alone
-    /// does not count). An end whose run does not stop within the longest vehicle of the
+    /// slice that is not (70% held). An end whose run does not stop within the longest
+    /// vehicle of the
     /// box's width (another vehicle standing in the background, a queue) is left alone.
     fn complete_in_background(&self, d: &mut Detection, px: &FramePixels) {
         if self.road_typical.len() != px.valid.len() * 3 {
@@ -596,11 +607,10 @@ impl ClassicalDetector {
         let along = unit(d.axis_ref_rad);
         let across = Vec2::new(-along.y, along.x);
         let half_w = (d.width_px / 2.0 - 1.0).max(1.0);
-        // Held, or vehicle with a good part of it held (a waiting vehicle the background
-        // took in with holes); not another vehicle's foreground alone.
         let slice_held = |at: Vec2| {
             self.slice_census(at, across, half_w, px)
-                .is_some_and(|c| c.held >= 0.7 || (c.vehicle() >= 0.7 && c.held >= 0.3))
+                .and_then(|c| c.held_known)
+                .is_some_and(|h| h >= 0.7)
         };
         let mut grown = [0.0f64; 2];
         for (i, sign) in [1.0f64, -1.0].into_iter().enumerate() {
