@@ -41,6 +41,9 @@ pub struct BackgroundConfig {
     pub ambiguity_open_px: i32,
     /// The square over which the local road colour is averaged, px.
     pub road_window_px: i32,
+    /// Bright structures narrower than this are markings: what waited on them does not
+    /// replace them (a square's side, px).
+    pub marking_max_px: i32,
     /// The samples together hold at most this many bytes (4K frames: 30 samples).
     pub max_sample_bytes: usize,
     /// The road recurring between the vehicles of a queue.
@@ -91,6 +94,7 @@ impl Default for BackgroundConfig {
             min_runs: 2,
             ambiguity_open_px: 7,
             road_window_px: 41,
+            marking_max_px: 7,
             max_sample_bytes: 768 << 20,
             recur: RecurConfig::default(),
         }
@@ -271,8 +275,10 @@ impl BackgroundBuilder {
                 *m = *t;
             }
         }
-        let pixels_restored = restore(&mut image, &alt, &ambiguous, &local, &samples, &self.cfg)
-            + restore_recurring(&mut image, &samples, &road_mode, &self.cfg);
+        let thin = thin_bright(&image, h, self.cfg.marking_max_px, self.cfg.differ_levels)?;
+        let pixels_restored = restore(
+            &mut image, &alt, &ambiguous, &local, &samples, &thin, &self.cfg, h,
+        )? + restore_recurring(&mut image, &samples, &road_mode, &self.cfg);
         drop(road_mode);
         let road_typical = typical.to_pixels(h);
         drop(typical);
@@ -719,10 +725,12 @@ fn restore(
     ambiguous: &[u8],
     local: &[f32],
     samples: &[Vec<u8>],
+    thin: &[u8],
     cfg: &BackgroundConfig,
-) -> usize {
+    height: usize,
+) -> opencv::Result<usize> {
     let margin = cfg.differ_levels as f32 / 2.0;
-    let mut restored = 0;
+    let mut swap = vec![0u8; ambiguous.len()];
     for p in 0..ambiguous.len() {
         if ambiguous[p] == 0 || second[p * 4 + 3] == 0 {
             continue;
@@ -737,11 +745,88 @@ fn restore(
         if dist(alt) < dist(main) - margin
             && !(lum(main) > lum(alt) && encloses(samples, p, main, alt, cfg.differ_levels))
         {
-            image[p * 3..p * 3 + 3].copy_from_slice(alt);
-            restored += 1;
+            swap[p] = 255;
         }
     }
-    restored
+    // A lane marking that a vehicle close to the road's colour waited on (from the
+    // start of the recording, so no sample shows the marking before it) has two states
+    // on the marking only: a thin bright main state swapped alone is the marking, and
+    // stays. Inside a wide region that swaps (a vehicle that waited), thin bright
+    // details (a roof's edges) swap with it.
+    let side = cfg.marking_max_px;
+    let kernel = imgproc::get_structuring_element(
+        imgproc::MORPH_RECT,
+        Size::new(side, side),
+        Point::new(-1, -1),
+    )?;
+    let swap_mat = crate::cvmat::mat_from_slice(&swap, 1, height)?;
+    let solid = crate::cvmat::morph(&swap_mat, imgproc::MORPH_CLOSE, &kernel)?;
+    let wide = crate::cvmat::morph(&solid, imgproc::MORPH_OPEN, &kernel)?;
+    let wide = wide.data_bytes()?;
+    let mut restored = 0;
+    for p in (0..swap.len()).filter(|&p| swap[p] != 0 && (thin[p] == 0 || wide[p] != 0)) {
+        image[p * 3..p * 3 + 3].copy_from_slice(&second[p * 4..p * 4 + 3]);
+        restored += 1;
+    }
+    Ok(restored)
+}
+
+/// 255 where the image is a bright structure narrower than `max_px` (its white top-hat
+/// over a square of that side exceeds `levels`): a lane marking. A vehicle is wider; a
+/// bright vehicle and the road both have no top-hat inside them.
+fn thin_bright(image: &[u8], height: usize, max_px: i32, levels: u8) -> opencv::Result<Vec<u8>> {
+    let grey: Vec<u8> = image
+        .chunks_exact(3)
+        .map(|c| ((c[0] as u16 + c[1] as u16 + c[2] as u16) / 3) as u8)
+        .collect();
+    let grey = crate::cvmat::mat_from_slice(&grey, 1, height)?;
+    let kernel = imgproc::get_structuring_element(
+        imgproc::MORPH_RECT,
+        Size::new(max_px, max_px),
+        Point::new(-1, -1),
+    )?;
+    let top = crate::cvmat::morph(&grey, imgproc::MORPH_TOPHAT, &kernel)?;
+    let mut thin = Mat::default();
+    imgproc::threshold(
+        &top,
+        &mut thin,
+        levels as f64,
+        255.0,
+        imgproc::THRESH_BINARY,
+    )?;
+    // Lines only: pieces at least three times as long as the square is wide.
+    let mut contours = Vector::<Vector<Point>>::new();
+    imgproc::find_contours(
+        &thin,
+        &mut contours,
+        imgproc::RETR_EXTERNAL,
+        imgproc::CHAIN_APPROX_NONE,
+        Point::new(0, 0),
+    )?;
+    let mut lines = Mat::new_size_with_default(thin.size()?, core::CV_8UC1, Scalar::all(0.0))?;
+    for (i, c) in contours.iter().enumerate() {
+        let r = imgproc::min_area_rect(&c)?;
+        let (long, short) = (
+            r.size.width.max(r.size.height),
+            r.size.width.min(r.size.height),
+        );
+        if long >= 3.0 * max_px as f32 && short <= max_px as f32 {
+            imgproc::draw_contours(
+                &mut lines,
+                &contours,
+                i as i32,
+                Scalar::all(255.0),
+                -1,
+                imgproc::LINE_8,
+                &core::no_array(),
+                i32::MAX,
+                Point::new(0, 0),
+            )?;
+        }
+    }
+    let mut out = Mat::default();
+    core::bitwise_and(&thin, &lines, &mut out, &core::no_array())?;
+    Ok(out.data_bytes()?.to_vec())
 }
 
 /// Whether pixel `p` shows `outer` in samples before the first and after the last sample
