@@ -275,10 +275,9 @@ impl BackgroundBuilder {
                 *m = *t;
             }
         }
-        let thin = thin_bright(&image, h, self.cfg.marking_max_px, self.cfg.differ_levels)?;
-        let pixels_restored = restore(
-            &mut image, &alt, &ambiguous, &local, &samples, &thin, &self.cfg, h,
-        )? + restore_recurring(&mut image, &samples, &road_mode, &self.cfg);
+        let pixels_restored =
+            restore(&mut image, &alt, &ambiguous, &local, &samples, &self.cfg, h)?
+                + restore_recurring(&mut image, &samples, &road_mode, &self.cfg);
         drop(road_mode);
         let road_typical = typical.to_pixels(h);
         drop(typical);
@@ -725,10 +724,10 @@ fn restore(
     ambiguous: &[u8],
     local: &[f32],
     samples: &[Vec<u8>],
-    thin: &[u8],
     cfg: &BackgroundConfig,
     height: usize,
 ) -> opencv::Result<usize> {
+    let thin = thin_bright(image, height, cfg.marking_max_px, cfg.differ_levels)?;
     let margin = cfg.differ_levels as f32 / 2.0;
     let mut swap = vec![0u8; ambiguous.len()];
     for p in 0..ambiguous.len() {
@@ -1526,6 +1525,31 @@ mod tests {
         let p = 18 * W + 20;
         assert_eq!(bg.valid_counts[p], 40);
         assert!(bg.foreground_counts[p] >= 30, "{}", bg.foreground_counts[p]);
+    }
+
+    #[test]
+    fn a_marking_a_car_covered_from_the_start_stays_a_marking() {
+        // A light grey car, nearer the asphalt's colour than the line's, stands on the
+        // lane line from the first sample to the 14th of 40, then leaves. On the line the
+        // car is a second state closer to the road's colour than the line, as the road is
+        // under a white vehicle that waited from the start; but what would swap is the
+        // line alone, one pixel wide.
+        let mut rng = SimRng::new(4);
+        let empty = road(&mut rng);
+        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
+        for k in 0..40 {
+            let mut f = empty.clone();
+            if k < 14 {
+                paint(&mut f, 10, 12, 34, 29, [114, 116, 118]);
+            }
+            b.add_reference_pixels(noisy(&f, &mut rng, 1.0));
+        }
+        let bg = b.build().unwrap();
+        for x in 12..32 {
+            let p = 20 * W + x;
+            let px = &bg.image[p * 3..p * 3 + 3];
+            assert!(!differs(px, &empty[p * 3..p * 3 + 3], 12), "x {x}: {px:?}");
+        }
     }
 
     #[test]
