@@ -130,7 +130,7 @@ struct FramePixels<'a> {
 
 /// The shares of a slice across a box that are foreground (or darkened evenly) and, of
 /// the rest, held by the background ([`ClassicalDetector::held_at`]).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct SliceCensus {
     foreground: f64,
     held: f64,
@@ -550,13 +550,9 @@ impl ClassicalDetector {
                     let (mut t, mut misses, mut held, mut one) = (0.0, 0, 0, true);
                     while t <= apart && one {
                         let at = a.center() + along * t;
-                        let census =
-                            self.slice_census(at, across, half_w, px)
-                                .unwrap_or(SliceCensus {
-                                    foreground: 0.0,
-                                    held: 0.0,
-                                    held_known: None,
-                                });
+                        let census = self
+                            .slice_census(at, across, half_w, px)
+                            .unwrap_or_default();
                         if census.foreground >= 0.5 || census.vehicle() >= 0.7 {
                             misses = 0;
                             if census.held >= 0.3 {
@@ -596,8 +592,8 @@ impl ClassicalDetector {
     /// slices across it where the frame matches the background and the background is
     /// not the road (far from its typical colour: held) are that vehicle, up to the first
     /// slice that is not (70% held). An end whose run does not stop within the longest
-    /// vehicle of the
-    /// box's width (another vehicle standing in the background, a queue) is left alone.
+    /// vehicle of the box's width (another vehicle standing in the background, a queue)
+    /// is left alone.
     fn complete_in_background(&self, d: &mut Detection, px: &FramePixels) {
         if self.road_typical.len() != px.valid.len() * 3 {
             return;
