@@ -1534,15 +1534,14 @@ mod tests {
         // car is a second state closer to the road's colour than the line, as the road is
         // under a white vehicle that waited from the start; but what would swap is the
         // line alone, one pixel wide.
-        let mut rng = SimRng::new(4);
-        let empty = road(&mut rng);
-        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
-        for k in 0..40 {
-            let mut f = empty.clone();
+        let (empty, samples) = samples_of(40, 4, |k, f| {
             if k < 14 {
-                paint(&mut f, 10, 12, 34, 29, [114, 116, 118]);
+                paint(f, 10, 12, 34, 29, [114, 116, 118]);
             }
-            b.add_reference_pixels(noisy(&f, &mut rng, 1.0));
+        });
+        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
+        for s in samples {
+            b.add_reference_pixels(s);
         }
         let bg = b.build().unwrap();
         for x in 12..32 {
