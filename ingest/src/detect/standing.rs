@@ -15,7 +15,7 @@
 //! the detection pass over the whole video.
 
 use super::background::Background;
-use urbanflow::detection::Detection;
+use urbanflow::detection::{Detection, class_from_size};
 use urbanflow::geometry::{Homography, Vec2, convex_iou, point_in_convex, unit};
 
 /// Tuning of the backfill.
@@ -91,28 +91,29 @@ pub fn backfill(
                 .iter()
                 .all(|&j| !near(d, &detections[j]))
         });
-        if !born
-            || !departs(d, &by_frame, detections, cfg)
-            || corners_in_view(f, d) < 4
-            || background_vehicle(d) < cfg.min_vehicle_share
-        {
+        if !born || corners_in_view(f, d) < 4 {
             continue;
         }
+        let chain = follow(d, &by_frame, detections, cfg.follow_frames, cfg);
+        if !departs(d, &chain, cfg) || background_vehicle(d) < cfg.min_vehicle_share {
+            continue;
+        }
+        let stood = standing_box(d, &chain, cfg.quiet_frames, cfg.m_per_px);
         for g in (0..f).rev() {
             let idx = &by_frame[g as usize];
-            if idx.iter().any(|&j| overlaps(d, &detections[j])) {
+            if idx.iter().any(|&j| overlaps(&stood, &detections[j])) {
                 break;
             }
             if !detected(g) {
                 continue;
             }
-            if corners_in_view(g, d) < 2 {
+            if corners_in_view(g, &stood) < 2 {
                 break;
             }
             added.push(Detection {
                 frame: g,
                 score: cfg.score,
-                ..d.clone()
+                ..stood.clone()
             });
         }
     }
@@ -170,21 +171,19 @@ pub fn corners_in_frame(
         .count()
 }
 
-/// Whether the vehicle born as `d` moves off along its axis: followed frame by frame to
-/// the nearest detection in line with it, its farthest position is at least
-/// `min_departure_m` from where it was born.
-fn departs(
+/// The vehicle born as `d` followed frame by frame to the nearest detection in line
+/// with it, for up to `frames` frames or until it is lost for more than three.
+fn follow<'a>(
     d: &Detection,
     by_frame: &[Vec<usize>],
-    all: &[Detection],
+    all: &'a [Detection],
+    frames: u32,
     cfg: &StandingConfig,
-) -> bool {
-    let axis = unit(d.axis_ref_rad);
+) -> Vec<&'a Detection> {
     let step_px = 0.3 * d.length_px + 1.0 / cfg.m_per_px;
-    let need_px = cfg.min_departure_m / cfg.m_per_px;
     let mut at = d.center();
-    let mut missed = 0;
-    let end = (d.frame + cfg.follow_frames).min(by_frame.len() as u32 - 1);
+    let (mut missed, mut chain) = (0, Vec::new());
+    let end = (d.frame + frames).min(by_frame.len() as u32 - 1);
     for g in d.frame + 1..=end {
         let next = by_frame[g as usize]
             .iter()
@@ -199,21 +198,59 @@ fn departs(
             Some(e) => {
                 at = e.center();
                 missed = 0;
-                let moved = at - d.center();
-                let along = (moved.x * axis.x + moved.y * axis.y).abs();
-                if along >= need_px && along >= 0.8 * moved.norm() {
-                    return true;
-                }
+                chain.push(e);
             }
             None => {
                 missed += 1;
                 if missed > 3 {
-                    return false;
+                    break;
                 }
             }
         }
     }
-    false
+    chain
+}
+
+/// Whether the vehicle born as `d` moves off along its axis: one of the detections that
+/// follow it (within `cfg.follow_frames`) lies at least `min_departure_m` from where it
+/// was born, along its axis.
+fn departs(d: &Detection, chain: &[&Detection], cfg: &StandingConfig) -> bool {
+    let axis = unit(d.axis_ref_rad);
+    let need_px = cfg.min_departure_m / cfg.m_per_px;
+    chain
+        .iter()
+        .take_while(|e| e.frame <= d.frame + cfg.follow_frames)
+        .any(|e| {
+            let moved = e.center() - d.center();
+            let along = moved.dot(&axis).abs();
+            along >= need_px && along >= 0.8 * moved.norm()
+        })
+}
+
+/// The box of the vehicle born as `d` where it stood: the median centre, length and
+/// width of the birth box and of the detections that follow it within `frames` frames,
+/// while it has barely moved. One frame's box is at the mercy of a few pixels (at its
+/// birth, a vehicle that creeps off shows only the part that left the background's copy
+/// of it), and every earlier frame gets this box.
+fn standing_box(d: &Detection, chain: &[&Detection], frames: u32, k: f64) -> Detection {
+    let first: Vec<&Detection> = std::iter::once(d)
+        .chain(chain.iter().copied())
+        .filter(|e| !e.truncated && e.frame <= d.frame + frames)
+        .collect();
+    let median = |f: fn(&Detection) -> f64| {
+        let mut v: Vec<f64> = first.iter().map(|e| f(e)).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (length, width) = (median(|e| e.length_px), median(|e| e.width_px));
+    Detection {
+        x_ref_px: median(|e| e.x_ref_px),
+        y_ref_px: median(|e| e.y_ref_px),
+        length_px: length,
+        width_px: width,
+        class: class_from_size(length * k, width * k),
+        ..d.clone()
+    }
 }
 
 #[cfg(test)]
@@ -276,9 +313,35 @@ mod tests {
         assert_eq!(n, 49);
         assert_eq!(v.len(), before + 49);
         let added: Vec<&Detection> = v.iter().filter(|d| d.score == cfg.score).collect();
-        assert!(added.iter().all(|d| d.x_ref_px == 200.0 && d.frame < 50));
+        // Where it stood: the median of its first boxes (x 200 .. 204 over frames 50..=58).
+        assert!(added.iter().all(|d| d.x_ref_px == 202.0 && d.frame < 50));
         assert!(added.iter().all(|d| d.frame != 10));
         assert!(v.windows(2).all(|w| w[0].frame <= w[1].frame));
+    }
+
+    #[test]
+    fn a_standing_vehicle_gets_the_median_of_its_first_boxes() {
+        // A car of 46 px stood at x = 200 (in the background); its birth box is short
+        // (30 px, only its front showed in that frame), the boxes after it whole, as it
+        // creeps off at 0.5 px per frame.
+        let mut v = vec![Detection {
+            x_ref_px: 208.0,
+            length_px: 30.0,
+            ..det(50, 0.0, 100.0)
+        }];
+        for f in 51..150 {
+            v.push(det(f, 200.0 + 0.5 * (f - 50) as f64, 100.0));
+        }
+        let in_background = |d: &Detection| f64::from(u8::from((d.x_ref_px - 204.0).abs() < 10.0));
+        let cfg = StandingConfig::new(0.1);
+        let n = backfill(&mut v, &|_| true, &in_background, &|_, _| 4, &cfg);
+        assert_eq!(n, 50);
+        let added: Vec<&Detection> = v.iter().filter(|d| d.score == cfg.score).collect();
+        for d in added {
+            assert_eq!((d.length_px, d.width_px), (46.0, 18.0));
+            // Frames 50..=58: x 208, 200.5 .. 204.0; the median 202.5.
+            assert!((d.x_ref_px - 202.5).abs() < 1e-9, "centre {}", d.x_ref_px);
+        }
     }
 
     #[test]
@@ -300,7 +363,7 @@ mod tests {
         assert_eq!(n, 50);
         assert!(
             v.iter()
-                .all(|d| d.score != cfg.score || d.x_ref_px == 200.0)
+                .all(|d| d.score != cfg.score || d.x_ref_px == 202.0)
         );
     }
 
