@@ -158,60 +158,106 @@ fn dark_vehicles(
     min_area_px: usize,
     max_fg_share: f64,
 ) -> opencv::Result<Mat> {
-    let mut union = Mat::default();
-    core::bitwise_or(vehicles, shadow_like, &mut union, &core::no_array())?;
-    // Labels alone: OpenCV's per-label statistics cost four times the labelling.
-    let mut labels = Mat::default();
-    let n = imgproc::connected_components(&union, &mut labels, 8, core::CV_32S)? as usize;
     let (fg, dark) = (vehicles.data_bytes()?, shadow_like.data_bytes()?);
-    let label: &[i32] = labels.data_typed()?;
-    let set = union.data_bytes()?;
-    let (mut n_fg, mut n_dark) = (vec![0usize; n], vec![0usize; n]);
-    for_each_set(set, |p| {
-        let l = label[p] as usize;
-        if fg[p] != 0 {
-            n_fg[l] += 1;
-        } else if dark[p] != 0 {
-            n_dark[l] += 1;
+    let width = vehicles.cols() as usize;
+    // The union is sparse: labelled by runs, not pixel by pixel.
+    let (runs, roots) = components(fg, dark, width);
+    let (mut n_fg, mut n_all) = (vec![0usize; runs.len()], vec![0usize; runs.len()]);
+    for (r, &root) in runs.iter().zip(&roots) {
+        let row = &fg[r.y * width + r.x0..r.y * width + r.x1];
+        n_fg[root] += row.iter().filter(|&&x| x != 0).count();
+        n_all[root] += row.len();
+    }
+    let mut mask = Mat::new_size_with_default(vehicles.size()?, core::CV_8UC1, Scalar::all(0.0))?;
+    let m = mask.data_bytes_mut()?;
+    for (r, &root) in runs.iter().zip(&roots) {
+        let n_dark = n_all[root] - n_fg[root];
+        if n_dark >= min_area_px && (n_fg[root] as f64) < max_fg_share * n_all[root] as f64 {
+            m[r.y * width + r.x0..r.y * width + r.x1].fill(255);
         }
-    });
-    let keep: Vec<bool> = (0..n)
-        .map(|l| {
-            l != 0
-                && n_dark[l] >= min_area_px
-                && (n_fg[l] as f64) < max_fg_share * (n_fg[l] + n_dark[l]) as f64
-        })
-        .collect();
-    let mut mask = vec![0u8; label.len()];
-    for_each_set(set, |p| {
-        if keep[label[p] as usize] {
-            mask[p] = 255;
-        }
-    });
-    mat_from_slice(&mask, 1, vehicles.rows() as usize)
+    }
+    Ok(mask)
 }
 
-/// Calls `f` with the index of every non-zero byte of a sparse mask, skipping runs of
-/// zeros eight at a time.
-fn for_each_set(mask: &[u8], mut f: impl FnMut(usize)) {
-    let chunks = mask.chunks_exact(8);
-    let tail = chunks.remainder().len();
-    for (c, chunk) in chunks.enumerate() {
-        if u64::from_ne_bytes(chunk.try_into().expect("8 bytes")) == 0 {
-            continue;
-        }
-        for (i, &x) in chunk.iter().enumerate() {
-            if x != 0 {
-                f(c * 8 + i);
+/// A run of set pixels in one row of a mask: columns `x0..x1`.
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    y: usize,
+    x0: usize,
+    x1: usize,
+}
+
+/// The runs of non-zero bytes in `row` where `a` or `b` is set, appended to `out` with
+/// row index `y`; runs of zeros are skipped eight bytes at a time.
+fn row_runs(a: &[u8], b: &[u8], y: usize, out: &mut Vec<Run>) {
+    let n = a.len();
+    let set = |x: usize| a[x] != 0 || b[x] != 0;
+    let mut x = 0;
+    while x < n {
+        if x + 8 <= n {
+            let wa = u64::from_ne_bytes(a[x..x + 8].try_into().expect("8 bytes"));
+            let wb = u64::from_ne_bytes(b[x..x + 8].try_into().expect("8 bytes"));
+            if wa | wb == 0 {
+                x += 8;
+                continue;
             }
         }
-    }
-    let start = mask.len() - tail;
-    for (i, &x) in mask[start..].iter().enumerate() {
-        if x != 0 {
-            f(start + i);
+        if !set(x) {
+            x += 1;
+            continue;
         }
+        let x0 = x;
+        while x < n && set(x) {
+            x += 1;
+        }
+        out.push(Run { y, x0, x1: x });
     }
+}
+
+fn find(parent: &mut [usize], mut i: usize) -> usize {
+    while parent[i] != i {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    i
+}
+
+/// The 8-connected components of the set pixels of `a` or `b` (`width` wide), as runs
+/// and the component (root run index) of each.
+fn components(a: &[u8], b: &[u8], width: usize) -> (Vec<Run>, Vec<usize>) {
+    let height = a.len() / width.max(1);
+    let mut runs = Vec::new();
+    let mut parent: Vec<usize> = Vec::new();
+    let mut prev = 0..0;
+    for y in 0..height {
+        let start = runs.len();
+        row_runs(
+            &a[y * width..(y + 1) * width],
+            &b[y * width..(y + 1) * width],
+            y,
+            &mut runs,
+        );
+        parent.extend(start..runs.len());
+        // Runs of the previous row touching (8-connected) each run of this one.
+        let mut j = prev.start;
+        for i in start..runs.len() {
+            let r = runs[i];
+            while j < prev.end && runs[j].x1 < r.x0 {
+                j += 1;
+            }
+            let mut k = j;
+            while k < prev.end && runs[k].x0 <= r.x1 {
+                let (ri, rk) = (find(&mut parent, i), find(&mut parent, k));
+                if ri != rk {
+                    parent[ri.max(rk)] = ri.min(rk);
+                }
+                k += 1;
+            }
+        }
+        prev = start..runs.len();
+    }
+    let roots = (0..runs.len()).map(|i| find(&mut parent, i)).collect();
+    (runs, roots)
 }
 
 /// The direction (unit, canvas pixels) in which the vehicles' shadows fall in one
@@ -1590,15 +1636,58 @@ mod tests {
     }
 
     #[test]
-    fn every_set_byte_of_a_sparse_mask_is_visited_once() {
-        let mut mask = vec![0u8; 8 * 40 + 5];
-        let set = [0usize, 7, 8, 9, 100, 319, 320, 324];
-        for &p in &set {
-            mask[p] = 1 + (p % 200) as u8;
+    fn components_by_runs_are_the_8_connected_components() {
+        let (w, h) = (97usize, 61usize);
+        let mut rng = urbanflow::rng::SimRng::new(4);
+        // Sparse blobs and single pixels, split over two masks.
+        let (mut a, mut b) = (vec![0u8; w * h], vec![0u8; w * h]);
+        for _ in 0..40 {
+            let (x, y) = (
+                rng.uniform(0.0, w as f64) as usize,
+                rng.uniform(0.0, h as f64) as usize,
+            );
+            let (bw, bh) = (
+                1 + rng.uniform(0.0, 9.0) as usize,
+                1 + rng.uniform(0.0, 5.0) as usize,
+            );
+            let m = if rng.uniform(0.0, 1.0) < 0.5 {
+                &mut a
+            } else {
+                &mut b
+            };
+            for yy in y..(y + bh).min(h) {
+                for xx in x..(x + bw).min(w) {
+                    m[yy * w + xx] = 255;
+                }
+            }
         }
-        let mut seen = Vec::new();
-        for_each_set(&mask, |p| seen.push(p));
-        assert_eq!(seen, set);
+        // Two pixels touching only at a corner are one component.
+        a[10 * w + 90] = 255;
+        b[11 * w + 91] = 255;
+        let (runs, roots) = components(&a, &b, w);
+        let mut ours = vec![usize::MAX; w * h];
+        for (r, &root) in runs.iter().zip(&roots) {
+            ours[r.y * w + r.x0..r.y * w + r.x1].fill(root);
+        }
+        let union: Vec<u8> = a.iter().zip(&b).map(|(x, y)| x | y).collect();
+        let union = mat_from_slice(&union, 1, h).unwrap();
+        let mut labels = Mat::default();
+        imgproc::connected_components(&union, &mut labels, 8, core::CV_32S).unwrap();
+        let theirs: &[i32] = labels.data_typed().unwrap();
+        // The same partition: one label of theirs for each of ours, and back.
+        let (mut to_theirs, mut to_ours) = (
+            std::collections::HashMap::new(),
+            std::collections::HashMap::new(),
+        );
+        for p in 0..w * h {
+            assert_eq!(ours[p] == usize::MAX, theirs[p] == 0, "at {p}");
+            if theirs[p] != 0 {
+                assert_eq!(*to_theirs.entry(ours[p]).or_insert(theirs[p]), theirs[p]);
+                assert_eq!(*to_ours.entry(theirs[p]).or_insert(ours[p]), ours[p]);
+            }
+        }
+        assert_eq!(ours[10 * w + 90], ours[11 * w + 91]);
+        assert!(to_ours.len() > 10, "{} components", to_ours.len());
     }
 
     #[test]
