@@ -105,11 +105,31 @@ pub struct ClassicalDetector {
     size: Size,
     /// 255 on the road (detections elsewhere are dropped).
     road: Option<Vec<u8>>,
+    /// The runs of road pixels, `start..end` in row-major pixel indices (all of the
+    /// canvas without a road mask): the foreground is tested there only.
+    road_runs: Vec<(usize, usize)>,
     /// The canvas rectangles a frame is warped into: those covering the road and its
     /// margin, or all of the canvas without a road mask.
     warp_region: Option<Vec<core::Rect>>,
     open_kernel: Mat,
     close_kernel: Mat,
+}
+
+/// For each background level `b`, the frame levels `lo..=hi` that a channel may take and
+/// still match the background (within `fg_levels` of `b` times the frame's `gain`, as
+/// the foreground test has it); `(1, 0)` when none. Built per frame, by evaluating that
+/// test, so that the table and the test agree to the last rounding.
+fn unchanged_levels(gain: f32, fg_levels: f32) -> [(u8, u8); 256] {
+    let mut table = [(1u8, 0u8); 256];
+    for (b, entry) in table.iter_mut().enumerate() {
+        let level = (b as f32 * gain).max(1.0);
+        let near = |x: u8| (x as f32 - level).abs() <= fg_levels;
+        if let Some(lo) = (0..=255u8).find(|&x| near(x)) {
+            let hi = (lo..=255u8).take_while(|&x| near(x)).last().unwrap_or(lo);
+            *entry = (lo, hi);
+        }
+    }
+    table
 }
 
 /// In the foreground's first pass, a pixel darkened evenly (a shadow or a dark vehicle).
@@ -177,6 +197,26 @@ fn dark_vehicles(
         }
     }
     Ok(mask)
+}
+
+/// The runs of non-zero bytes of `mask`, `start..end` (a run may span rows).
+fn runs_of(mask: &[u8]) -> Vec<(usize, usize)> {
+    let mut runs = Vec::new();
+    let mut start = None;
+    for (p, &m) in mask.iter().enumerate() {
+        match (m != 0, start) {
+            (true, None) => start = Some(p),
+            (false, Some(s)) => {
+                runs.push((s, p));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        runs.push((s, mask.len()));
+    }
+    runs
 }
 
 /// A run of set pixels in one row of a mask: columns `x0..x1`.
@@ -331,7 +371,12 @@ impl ClassicalDetector {
             }
             None => None,
         };
+        let road_runs = match &road {
+            Some(r) => runs_of(r),
+            None => vec![(0, size.area() as usize)],
+        };
         Ok(ClassicalDetector {
+            road_runs,
             cfg,
             background: background.image.clone(),
             road_colour: background.road_colour.clone(),
@@ -709,10 +754,11 @@ impl ClassicalDetector {
         let bg = &self.background;
         let road_colour = &self.road_colour;
         let road_typical = &self.road_typical;
-        let road = self.road.as_deref();
         let n = v.len();
         let half = n.div_ceil(2);
         let (a, b) = fg.split_at_mut(half);
+        let fg_levels = cfg.fg_levels as f32;
+        let unchanged = unchanged_levels(gain, fg_levels);
         let classify = |p0: usize, out: &mut [u8]| {
             let n = out.len();
             let (vs, ws, bs) = (
@@ -720,27 +766,30 @@ impl ClassicalDetector {
                 &w[p0 * 3..(p0 + n) * 3],
                 &bg[p0 * 3..(p0 + n) * 3],
             );
-            let rs = road.map(|r| &r[p0..p0 + n]);
-            let fg_levels = cfg.fg_levels as f32;
-            for (i, o) in out.iter_mut().enumerate() {
-                if vs[i] == 0 || rs.is_some_and(|r| r[i] == 0) {
+            let road_here = self
+                .road_runs
+                .iter()
+                .map(|&(s, e)| (s.max(p0) - p0, e.min(p0 + n).saturating_sub(p0)))
+                .filter(|(s, e)| s < e);
+            for i in road_here.flat_map(|(s, e)| s..e) {
+                if vs[i] == 0 {
                     continue;
                 }
                 let (px, bp) = (&ws[i * 3..i * 3 + 3], &bs[i * 3..i * 3 + 3]);
+                // Most pixels are the background: by table, the same test as below.
+                if (0..3).all(|c| {
+                    let (lo, hi) = unchanged[bp[c] as usize];
+                    (lo..=hi).contains(&px[c])
+                }) {
+                    continue;
+                }
+                let o = &mut out[i];
                 let b = [
                     (bp[0] as f32 * gain).max(1.0),
                     (bp[1] as f32 * gain).max(1.0),
                     (bp[2] as f32 * gain).max(1.0),
                 ];
                 let x = [px[0] as f32, px[1] as f32, px[2] as f32];
-                let diff = (x[0] - b[0])
-                    .abs()
-                    .max((x[1] - b[1]).abs())
-                    .max((x[2] - b[2]).abs());
-                // Most pixels are the background: the ratios only where it changed.
-                if diff <= fg_levels {
-                    continue;
-                }
                 let p = p0 + i;
                 let (mut rmin, mut rmax, mut rsum) = (f32::MAX, f32::MIN, 0.0f32);
                 for c in 0..3 {
@@ -1633,6 +1682,31 @@ mod tests {
         assert_eq!(found.len(), 2, "{found:?}");
         assert!((found[0].length_px - 120.0).abs() < 3.0, "{found:?}");
         assert!((found[1].length_px - 80.0).abs() < 3.0, "{found:?}");
+    }
+
+    #[test]
+    fn the_table_of_unchanged_levels_is_the_foreground_test() {
+        for gain in [0.7f32, 0.93, 1.0, 1.0137, 1.41] {
+            let table = unchanged_levels(gain, 25.0);
+            for b in 0..=255u8 {
+                let level = (b as f32 * gain).max(1.0);
+                let (lo, hi) = table[b as usize];
+                for x in 0..=255u8 {
+                    let near = (x as f32 - level).abs() <= 25.0;
+                    assert_eq!((lo..=hi).contains(&x), near, "gain {gain}, b {b}, x {x}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn runs_of_a_mask_hold_its_set_bytes() {
+        assert_eq!(
+            runs_of(&[0, 1, 1, 0, 0, 1, 0, 1, 1]),
+            vec![(1, 3), (5, 6), (7, 9)]
+        );
+        assert_eq!(runs_of(&[1, 0]), vec![(0, 1)]);
+        assert!(runs_of(&[0, 0]).is_empty());
     }
 
     #[test]
