@@ -10,7 +10,7 @@ use super::background::{
     Background, frame_footprint, lum, mask_cover, median_ratio, warp_to_reference_within,
 };
 use super::canvas::Canvas;
-use crate::cvmat::{disk, mat_from_slice, morph};
+use crate::cvmat::{disk, morph};
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -131,9 +131,6 @@ fn unchanged_levels(gain: f32, fg_levels: f32) -> [(u8, u8); 256] {
     }
     table
 }
-
-/// In the foreground's first pass, a pixel darkened evenly (a shadow or a dark vehicle).
-const SHADOW_LIKE: u8 = 128;
 
 /// One frame on the canvas as the box refinements see it.
 struct FramePixels<'a> {
@@ -748,19 +745,24 @@ impl ClassicalDetector {
     fn masks_with_gain(&self, warped: &Mat, valid: &Mat, gain: f32) -> opencv::Result<(Mat, Mat)> {
         let w = warped.data_bytes()?;
         let v = valid.data_bytes()?;
-        // 255: foreground; SHADOW_LIKE: darkened evenly, a shadow or a dark vehicle.
-        let mut fg = vec![0u8; v.len()];
+        // 255 in `vehicles_raw`: foreground; in `shadow_raw`: darkened evenly, a shadow
+        // or a dark vehicle.
+        let mut vehicles_raw =
+            Mat::new_size_with_default(self.size, core::CV_8UC1, Scalar::all(0.0))?;
+        let mut shadow_raw =
+            Mat::new_size_with_default(self.size, core::CV_8UC1, Scalar::all(0.0))?;
         let cfg = &self.cfg;
         let bg = &self.background;
         let road_colour = &self.road_colour;
         let road_typical = &self.road_typical;
         let n = v.len();
         let half = n.div_ceil(2);
-        let (a, b) = fg.split_at_mut(half);
+        let (veh_a, veh_b) = vehicles_raw.data_bytes_mut()?.split_at_mut(half);
+        let (shd_a, shd_b) = shadow_raw.data_bytes_mut()?.split_at_mut(half);
         let fg_levels = cfg.fg_levels as f32;
         let unchanged = unchanged_levels(gain, fg_levels);
-        let classify = |p0: usize, out: &mut [u8]| {
-            let n = out.len();
+        let classify = |p0: usize, vehicle_out: &mut [u8], shadow_out: &mut [u8]| {
+            let n = vehicle_out.len();
             let (vs, ws, bs) = (
                 &v[p0..p0 + n],
                 &w[p0 * 3..(p0 + n) * 3],
@@ -783,7 +785,6 @@ impl ClassicalDetector {
                 }) {
                     continue;
                 }
-                let o = &mut out[i];
                 let b = [
                     (bp[0] as f32 * gain).max(1.0),
                     (bp[1] as f32 * gain).max(1.0),
@@ -829,7 +830,7 @@ impl ClassicalDetector {
                     if on_road.is_none_or(|rc| {
                         (0..3).all(|c| px[c] as f32 <= cfg.shadow_ratio.1 * rc[c] as f32 * gain)
                     }) {
-                        *o = SHADOW_LIKE;
+                        shadow_out[i] = 255;
                     }
                     continue;
                 }
@@ -837,22 +838,19 @@ impl ClassicalDetector {
                 if ghost_by(road_colour, 2.0 * far) || ghost_by(road_typical, 3.0 * far) {
                     continue;
                 }
-                *o = 255;
+                vehicle_out[i] = 255;
             }
         };
         std::thread::scope(|s| {
-            s.spawn(|| classify(0, a));
-            classify(half, b);
+            s.spawn(|| classify(0, veh_a, shd_a));
+            classify(half, veh_b, shd_b);
         });
-        let classes = mat_from_slice(&fg, 1, self.size.height as usize)?;
-        let only = |value: u8| -> opencv::Result<Mat> {
-            let mut m = Mat::default();
-            core::compare(&classes, &Scalar::all(value as f64), &mut m, core::CMP_EQ)?;
-            let opened = morph(&m, imgproc::MORPH_OPEN, &self.open_kernel)?;
+        let clean = |m: &Mat| -> opencv::Result<Mat> {
+            let opened = morph(m, imgproc::MORPH_OPEN, &self.open_kernel)?;
             morph(&opened, imgproc::MORPH_CLOSE, &self.close_kernel)
         };
-        let vehicles = only(255)?;
-        let shadow_like = only(SHADOW_LIKE)?;
+        let vehicles = clean(&vehicles_raw)?;
+        let shadow_like = clean(&shadow_raw)?;
         let k2 = cfg.m_per_px * cfg.m_per_px;
         let dark = dark_vehicles(
             &vehicles,
@@ -1261,6 +1259,7 @@ fn frame_gain(warped: &[u8], background: &[u8], valid: &[u8], grid: &[usize]) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cvmat::mat_from_slice;
     use opencv::core::Rect;
 
     const W: i32 = 200;
