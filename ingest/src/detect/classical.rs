@@ -105,8 +105,8 @@ pub struct ClassicalDetector {
     size: Size,
     /// 255 on the road (detections elsewhere are dropped).
     road: Option<Vec<u8>>,
-    /// The runs of road pixels, `start..end` in row-major pixel indices (all of the
-    /// canvas without a road mask): the foreground is tested there only.
+    /// The road's runs of pixels in each row, `start..end` in row-major pixel indices
+    /// (all of the canvas without a road mask): the foreground is tested there only.
     road_runs: Vec<(usize, usize)>,
     /// The canvas rectangles a frame is warped into: those covering the road and its
     /// margin, or all of the canvas without a road mask.
@@ -194,26 +194,6 @@ fn dark_vehicles(
         }
     }
     Ok(mask)
-}
-
-/// The runs of non-zero bytes of `mask`, `start..end` (a run may span rows).
-fn runs_of(mask: &[u8]) -> Vec<(usize, usize)> {
-    let mut runs = Vec::new();
-    let mut start = None;
-    for (p, &m) in mask.iter().enumerate() {
-        match (m != 0, start) {
-            (true, None) => start = Some(p),
-            (false, Some(s)) => {
-                runs.push((s, p));
-                start = None;
-            }
-            _ => {}
-        }
-    }
-    if let Some(s) = start {
-        runs.push((s, mask.len()));
-    }
-    runs
 }
 
 /// A run of set pixels in one row of a mask: columns `x0..x1`.
@@ -368,8 +348,17 @@ impl ClassicalDetector {
             }
             None => None,
         };
+        let width = size.width as usize;
         let road_runs = match &road {
-            Some(r) => runs_of(r),
+            Some(r) => {
+                let mut runs = Vec::new();
+                for (y, row) in r.chunks_exact(width).enumerate() {
+                    row_runs(row, row, y, &mut runs);
+                }
+                runs.iter()
+                    .map(|r| (r.y * width + r.x0, r.y * width + r.x1))
+                    .collect()
+            }
             None => vec![(0, size.area() as usize)],
         };
         Ok(ClassicalDetector {
@@ -1696,16 +1685,6 @@ mod tests {
                 }
             }
         }
-    }
-
-    #[test]
-    fn runs_of_a_mask_hold_its_set_bytes() {
-        assert_eq!(
-            runs_of(&[0, 1, 1, 0, 0, 1, 0, 1, 1]),
-            vec![(1, 3), (5, 6), (7, 9)]
-        );
-        assert_eq!(runs_of(&[1, 0]), vec![(0, 1)]);
-        assert!(runs_of(&[0, 0]).is_empty());
     }
 
     #[test]
