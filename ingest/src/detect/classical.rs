@@ -767,7 +767,8 @@ impl ClassicalDetector {
                     continue;
                 }
                 let (px, bp) = (&ws[i * 3..i * 3 + 3], &bs[i * 3..i * 3 + 3]);
-                // Most pixels are the background: by table, the same test as below.
+                // Most pixels are the background (every channel within `fg_levels` of it
+                // times the gain, by the table): the ratios only where it changed.
                 if (0..3).all(|c| {
                     let (lo, hi) = unchanged[bp[c] as usize];
                     (lo..=hi).contains(&px[c])
