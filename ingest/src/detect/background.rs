@@ -11,6 +11,8 @@
 //! road shows only in the gaps of a queue, a value seen on separate visits close to the
 //! road's colour around replaces one seen in one stretch of time; the road's colour is
 //! the one seen most often around over all the samples, which no waiting vehicle pulls.
+//! Around a vehicle so removed, its rim (its outline, its shadow on a marking) goes with
+//! it where that came and went in the same stretch of time.
 //!
 //! Samples are kept as the frames were decoded until the canvas is known (the end of
 //! the stabilization pass), then warped onto it one by one (BGR, `(0, 0, 0)` = outside
@@ -275,9 +277,9 @@ impl BackgroundBuilder {
                 *m = *t;
             }
         }
-        let pixels_restored =
-            restore(&mut image, &alt, &ambiguous, &local, &samples, &self.cfg, h)?
-                + restore_recurring(&mut image, &samples, &road_mode, &self.cfg);
+        let pixels_restored = restore(
+            &mut image, &alt, &ambiguous, &local, &road_mode, &samples, &self.cfg, h,
+        )? + restore_recurring(&mut image, &samples, &road_mode, &self.cfg);
         drop(road_mode);
         let road_typical = typical.to_pixels(h);
         drop(typical);
@@ -716,13 +718,23 @@ fn max_channel_gap(a: &[f32], b: &[f32]) -> f32 {
 /// brighter than the second one and seen both before and after every sample of it was
 /// there all along: a lane marking that a vehicle darker than it waited on for a while.
 /// It stays. (The other way round, a dark main state seen before and after the road is
-/// what a queue shows: the shadows and dark cars of one vehicle after another.) Returns
-/// the pixels given their second state.
+/// what a queue shows: the shadows and dark cars of one vehicle after another.)
+///
+/// Around what this puts back, the rim of the vehicle that waited there (its outline,
+/// its shadow on a marking) is neither state closer to the road: a marking's edge or a
+/// yellow centre line is as far from the asphalt as the vehicle's dark outline or its
+/// shadow on them. There the second state is taken when the main one came and went in
+/// the same stretch of time as the main state of a pixel put back nearby (within
+/// `RIM_PX`): the same vehicle, and what the place shows without it, unless the main
+/// state is the colour seen most often around (`road_mode`). Returns the pixels given
+/// their second state.
+#[allow(clippy::too_many_arguments)]
 fn restore(
     image: &mut [u8],
     second: &[u8],
     ambiguous: &[u8],
     local: &[f32],
+    road_mode: &CellColours,
     samples: &[Vec<u8>],
     cfg: &BackgroundConfig,
     height: usize,
@@ -762,12 +774,153 @@ fn restore(
     let solid = crate::cvmat::morph(&swap_mat, imgproc::MORPH_CLOSE, &kernel)?;
     let wide = crate::cvmat::morph(&solid, imgproc::MORPH_OPEN, &kernel)?;
     let wide = wide.data_bytes()?;
-    let mut restored = 0;
-    for p in (0..swap.len()).filter(|&p| swap[p] != 0 && (thin[p] == 0 || wide[p] != 0)) {
+    let put_back: Vec<usize> = (0..swap.len())
+        .filter(|&p| swap[p] != 0 && (thin[p] == 0 || wide[p] != 0))
+        .collect();
+    let rim = rim_came_and_went(image, second, road_mode, samples, &put_back, cfg, height);
+    for &p in put_back.iter().chain(&rim) {
         image[p * 3..p * 3 + 3].copy_from_slice(&second[p * 4..p * 4 + 3]);
-        restored += 1;
     }
-    Ok(restored)
+    Ok(put_back.len() + rim.len())
+}
+
+/// How far around a pixel put back `restore` looks for the rim of its vehicle, px.
+const RIM_PX: usize = 6;
+
+/// The pixels within `RIM_PX` of `put_back` (not in it) whose main state, not of the
+/// road's colour around (`road`: the colour seen most often there), came and went
+/// (`came_and_went`) in the stretch of time, give or take a sample, that the main state
+/// of one of those within `RIM_PX` of them lasted.
+fn rim_came_and_went(
+    image: &[u8],
+    second: &[u8],
+    road: &CellColours,
+    samples: &[Vec<u8>],
+    put_back: &[usize],
+    cfg: &BackgroundConfig,
+    height: usize,
+) -> Vec<usize> {
+    let n_px = image.len() / 3;
+    let width = n_px / height.max(1);
+    let states = |p: usize| (&second[p * 4..p * 4 + 3], &image[p * 3..p * 3 + 3]);
+    // The put-back pixels' stretches ((first, last) sample, or none), in their order
+    // (ascending); a pixel near them is looked up by binary search.
+    debug_assert!(put_back.is_sorted());
+    let stretches: Vec<Option<(usize, usize)>> = put_back
+        .iter()
+        .map(|&p| {
+            let (alt, main) = states(p);
+            waiting_stretch(samples, p, alt, main, cfg)
+        })
+        .collect();
+    let stretch = |q: usize| put_back.binary_search(&q).ok().and_then(|i| stretches[i]);
+    let window = |p: usize| {
+        let (x, y) = (p % width, p / width);
+        let ys = y.saturating_sub(RIM_PX)..(y + RIM_PX + 1).min(height);
+        let xs = x.saturating_sub(RIM_PX)..(x + RIM_PX + 1).min(width);
+        ys.flat_map(move |yy| xs.clone().map(move |xx| yy * width + xx))
+    };
+    let mut near = vec![false; n_px];
+    for &p in put_back {
+        for q in window(p) {
+            near[q] = second[q * 4 + 3] != 0;
+        }
+    }
+    for &p in put_back {
+        near[p] = false;
+    }
+    (0..n_px)
+        .filter(|&p| near[p])
+        .filter(|&p| {
+            let (alt, main) = states(p);
+            // A main state of the road's colour is the road, whatever stood there
+            // before and after it (the vehicles of a queue move up together).
+            let main_f = [main[0] as f32, main[1] as f32, main[2] as f32];
+            if road
+                .at(p)
+                .is_none_or(|r| max_channel_gap(&main_f, r) <= cfg.differ_levels as f32)
+            {
+                return false;
+            }
+            let Some((first, last)) = came_and_went(samples, p, alt, main, cfg) else {
+                return false;
+            };
+            window(p).any(|q| {
+                stretch(q).is_some_and(|(f, l)| f.abs_diff(first) <= 1 && l.abs_diff(last) <= 1)
+            })
+        })
+        .collect()
+}
+
+/// The longest stretch of samples in which pixel `p` shows `inner` (within
+/// `differ_levels`), its samples at most three apart and no `outer` between them, when
+/// it is one vehicle's wait: at least `one_stretch` of the samples showing `inner`, and
+/// at least `MIN_WAIT_SHARE` of all samples, as a waiting vehicle must be to be in the
+/// median. Its first and last sample.
+fn waiting_stretch(
+    samples: &[Vec<u8>],
+    p: usize,
+    outer: &[u8],
+    inner: &[u8],
+    cfg: &BackgroundConfig,
+) -> Option<(usize, usize)> {
+    let levels = cfg.differ_levels;
+    let (mut best, mut best_n) = ((0usize, 0usize), 0usize);
+    let (mut start, mut n, mut prev) = (0usize, 0usize, None::<usize>);
+    let (mut n_inner, mut n_valid) = (0usize, 0usize);
+    for (j, s) in samples.iter().enumerate() {
+        let px = &s[p * 3..p * 3 + 3];
+        if !is_valid(px) {
+            continue;
+        }
+        n_valid += 1;
+        if !differs(px, outer, levels) {
+            prev = None;
+        } else if !differs(px, inner, levels) {
+            n_inner += 1;
+            if prev.is_none_or(|q| j > q + 3) {
+                (start, n) = (j, 0);
+            }
+            n += 1;
+            prev = Some(j);
+            if n > best_n {
+                (best, best_n) = ((start, j), n);
+            }
+        }
+    }
+    let enough = best_n > 0
+        && best_n as f32 >= cfg.recur.one_stretch * n_inner as f32
+        && best_n as f32 >= MIN_WAIT_SHARE * n_valid as f32;
+    enough.then_some(best)
+}
+
+/// What `waiting_stretch` takes for a wait in the median: this share of the samples.
+const MIN_WAIT_SHARE: f32 = 0.4;
+
+/// Whether pixel `p` shows `inner` in one vehicle's wait (`waiting_stretch`) and `outer`
+/// in at least `min_samples` samples before it and as many after it: something stood
+/// there once, came and went, and `outer` is what the place shows without it. Its
+/// stretch. (The time pattern alone does not say which state is the road: a queue's
+/// spot shows a vehicle leaving at the start, the road, and a vehicle arriving at the
+/// end. `restore` asks the same stretch of a put-back pixel nearby.)
+fn came_and_went(
+    samples: &[Vec<u8>],
+    p: usize,
+    outer: &[u8],
+    inner: &[u8],
+    cfg: &BackgroundConfig,
+) -> Option<(usize, usize)> {
+    let (first, last) = waiting_stretch(samples, p, outer, inner, cfg)?;
+    let seen = |part: &[Vec<u8>]| {
+        part.iter()
+            .filter(|s| {
+                let px = &s[p * 3..p * 3 + 3];
+                is_valid(px) && !differs(px, outer, cfg.differ_levels)
+            })
+            .count()
+    };
+    let min = cfg.recur.min_samples;
+    (seen(&samples[..first]) >= min && seen(&samples[last + 1..]) >= min).then_some((first, last))
 }
 
 /// 255 where the image is a bright structure narrower than `max_px` (its white top-hat
@@ -1475,6 +1628,15 @@ mod tests {
         (empty, samples)
     }
 
+    /// The background of `samples` with the default tuning.
+    fn background_of(samples: Vec<Vec<u8>>) -> Background {
+        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
+        for s in samples {
+            b.add_reference_pixels(s);
+        }
+        b.build().unwrap()
+    }
+
     fn noisy(img: &[u8], rng: &mut SimRng, gain: f64) -> Vec<u8> {
         img.iter()
             .map(|&v| match v {
@@ -1528,6 +1690,55 @@ mod tests {
     }
 
     #[test]
+    fn the_rim_of_a_vehicle_that_came_and_went_is_the_road_too() {
+        // A white truck waits 24 of 40 samples in the middle of the recording; its
+        // shadow falls on a yellow centre line beside it. The shadowed line is closer to
+        // the asphalt's grey than the line is, so only when it goes with the truck's
+        // stretch of time is the line put back.
+        let yellow = [40, 165, 195];
+        let shade = |c: [u8; 3]| c.map(|v| (v as f32 * 0.45) as u8);
+        let (mut empty, samples) = samples_of(40, 12, |k, f| {
+            paint(f, 40, 0, 44, H, yellow);
+            if (8..32).contains(&k) {
+                paint(f, 18, 6, 38, 34, [228, 230, 232]);
+                paint(f, 38, 8, 48, 36, shade([88, 88, 88]));
+                paint(f, 40, 8, 44, 36, shade(yellow));
+            }
+        });
+        paint(&mut empty, 40, 0, 44, H, yellow);
+        let bg = background_of(samples);
+        // The truck's body and its shadow on the asphalt are road again...
+        let body = wrong_in(&bg.image, &empty, 20..36, 8..32);
+        assert!(body <= 8, "{body} of 384 px under the truck are not road");
+        // ...and the yellow line under its shadow is yellow.
+        let line = wrong_in(&bg.image, &empty, 40..44, 10..34);
+        assert!(
+            line <= 4,
+            "{line} of 96 px of the shadowed line are not the line"
+        );
+    }
+
+    #[test]
+    fn what_stood_before_and_after_the_road_in_a_tree_shadow_stays_out() {
+        // A spot in a tree's shadow where a white car stands for the first 6 samples and
+        // another for the last 6: the shadowed asphalt came and went just as a waiting
+        // vehicle does, but nothing put back around it waited in that stretch of time.
+        let (mut empty, samples) = samples_of(40, 13, |k, f| {
+            paint(f, 10, 4, 50, 36, [40, 42, 44]);
+            if !(6..34).contains(&k) {
+                paint(f, 20, 10, 40, 20, [226, 228, 230]);
+            }
+        });
+        paint(&mut empty, 10, 4, 50, 36, [40, 42, 44]);
+        let bg = background_of(samples);
+        let wrong = wrong_in(&bg.image, &empty, 20..40, 10..20);
+        assert!(
+            wrong <= 4,
+            "{wrong} of 200 px of the shadowed spot are not the road"
+        );
+    }
+
+    #[test]
     fn a_marking_a_car_covered_from_the_start_stays_a_marking() {
         // A light grey car, nearer the asphalt's colour than the line's, stands on the
         // lane line from the first sample to the 14th of 40, then leaves. On the line the
@@ -1539,11 +1750,7 @@ mod tests {
                 paint(f, 10, 12, 34, 29, [114, 116, 118]);
             }
         });
-        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
-        for s in samples {
-            b.add_reference_pixels(s);
-        }
-        let bg = b.build().unwrap();
+        let bg = background_of(samples);
         for x in 12..32 {
             let p = 20 * W + x;
             let px = &bg.image[p * 3..p * 3 + 3];
