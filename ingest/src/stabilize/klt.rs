@@ -17,7 +17,11 @@ use urbanflow::geometry::{Homography, Vec2};
 pub struct KltConfig {
     /// Corners tracked from the reference frame.
     pub n_points: i32,
-    /// Lucas–Kanade window, px (at the working resolution).
+    /// Lucas–Kanade window, px (at the working resolution). LK moves the window by a
+    /// translation only, while each frame is registered straight to the reference,
+    /// turned and scaled a little by the drone's drift: a small window holds that
+    /// model better (9 px at half resolution: median corner error 0.10 px on four_way
+    /// against 0.16 px with 15, and 30% less time).
     pub window_px: i32,
     /// Pyramid levels above the working resolution.
     pub pyramid_levels: i32,
@@ -31,7 +35,7 @@ impl Default for KltConfig {
     fn default() -> Self {
         KltConfig {
             n_points: 1000,
-            window_px: 15,
+            window_px: 9,
             pyramid_levels: 2,
             downsample: 1,
             inlier_px: 1.0,
