@@ -913,10 +913,7 @@ fn came_and_went(
     let (first, last) = waiting_stretch(samples, p, outer, inner, cfg)?;
     let seen = |part: &[Vec<u8>]| {
         part.iter()
-            .filter(|s| {
-                let px = &s[p * 3..p * 3 + 3];
-                is_valid(px) && !differs(px, outer, cfg.differ_levels)
-            })
+            .filter(|s| shows(s, p, outer, cfg.differ_levels))
             .count()
     };
     let min = cfg.recur.min_samples;
@@ -984,18 +981,23 @@ fn thin_bright(image: &[u8], height: usize, max_px: i32, levels: u8) -> opencv::
 /// Whether pixel `p` shows `outer` in samples before the first and after the last sample
 /// in which it shows `inner` (each within `levels`), `inner` being seen at all.
 fn encloses(samples: &[Vec<u8>], p: usize, outer: &[u8], inner: &[u8], levels: u8) -> bool {
-    let shows = |s: &Vec<u8>, c: &[u8]| {
-        let px = &s[p * 3..p * 3 + 3];
-        is_valid(px) && !differs(px, c, levels)
-    };
     let (Some(first), Some(last)) = (
-        samples.iter().position(|s| shows(s, inner)),
-        samples.iter().rposition(|s| shows(s, inner)),
+        samples.iter().position(|s| shows(s, p, inner, levels)),
+        samples.iter().rposition(|s| shows(s, p, inner, levels)),
     ) else {
         return false;
     };
-    samples[..first].iter().any(|s| shows(s, outer))
-        && samples[last + 1..].iter().any(|s| shows(s, outer))
+    samples[..first].iter().any(|s| shows(s, p, outer, levels))
+        && samples[last + 1..]
+            .iter()
+            .any(|s| shows(s, p, outer, levels))
+}
+
+/// Whether `sample` shows `colour` at pixel `p` (inside its frame, within `levels` in
+/// every channel).
+fn shows(sample: &[u8], p: usize, colour: &[u8], levels: u8) -> bool {
+    let px = &sample[p * 3..p * 3 + 3];
+    is_valid(px) && !differs(px, colour, levels)
 }
 
 /// Where the background is still far from the typical colour around, looks among all
