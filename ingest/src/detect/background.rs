@@ -1630,6 +1630,21 @@ mod tests {
         (empty, samples)
     }
 
+    /// As `samples_of`, on the road with `scene` painted on it (what never changes).
+    fn samples_on(
+        n: usize,
+        seed: u64,
+        scene: impl Fn(&mut [u8]),
+        paint_k: impl Fn(usize, &mut [u8]),
+    ) -> (Vec<u8>, Vec<Vec<u8>>) {
+        let (mut empty, samples) = samples_of(n, seed, |k, f| {
+            scene(f);
+            paint_k(k, f);
+        });
+        scene(&mut empty);
+        (empty, samples)
+    }
+
     /// The background of `samples` with the default tuning.
     fn background_of(samples: Vec<Vec<u8>>) -> Background {
         let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
@@ -1699,15 +1714,14 @@ mod tests {
         // stretch of time is the line put back.
         let yellow = [40, 165, 195];
         let shade = |c: [u8; 3]| c.map(|v| (v as f32 * 0.45) as u8);
-        let (mut empty, samples) = samples_of(40, 12, |k, f| {
-            paint(f, 40, 0, 44, H, yellow);
+        let on_road = |f: &mut [u8]| paint(f, 40, 0, 44, H, yellow);
+        let (empty, samples) = samples_on(40, 12, on_road, |k, f| {
             if (8..32).contains(&k) {
                 paint(f, 18, 6, 38, 34, [228, 230, 232]);
                 paint(f, 38, 8, 48, 36, shade([88, 88, 88]));
                 paint(f, 40, 8, 44, 36, shade(yellow));
             }
         });
-        paint(&mut empty, 40, 0, 44, H, yellow);
         let bg = background_of(samples);
         // The truck's body and its shadow on the asphalt are road again...
         let body = wrong_in(&bg.image, &empty, 20..36, 8..32);
@@ -1725,13 +1739,12 @@ mod tests {
         // A spot in a tree's shadow where a white car stands for the first 6 samples and
         // another for the last 6: the shadowed asphalt came and went just as a waiting
         // vehicle does, but nothing put back around it waited in that stretch of time.
-        let (mut empty, samples) = samples_of(40, 13, |k, f| {
-            paint(f, 10, 4, 50, 36, [40, 42, 44]);
+        let tree_shadow = |f: &mut [u8]| paint(f, 10, 4, 50, 36, [40, 42, 44]);
+        let (empty, samples) = samples_on(40, 13, tree_shadow, |k, f| {
             if !(6..34).contains(&k) {
                 paint(f, 20, 10, 40, 20, [226, 228, 230]);
             }
         });
-        paint(&mut empty, 10, 4, 50, 36, [40, 42, 44]);
         let bg = background_of(samples);
         let wrong = wrong_in(&bg.image, &empty, 20..40, 10..20);
         assert!(
