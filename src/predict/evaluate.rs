@@ -429,7 +429,23 @@ pub fn format_table(r: &PredictionReport) -> String {
         ids(&r.test_recordings),
         r.history_s
     );
-    let mut head = format!("{:<22}", "variant");
+    if r.test_samples == 0 {
+        // Nothing to score: a table of NaNs says less than this line.
+        out.push_str("no held-out samples: the figures need more recordings with pairs (every --test-every-th one by id is held out)\n");
+        if let Some(t) = r.train_seconds {
+            let _ = writeln!(out, "networks trained in {t:.1} s");
+        }
+        return out;
+    }
+    // The variant column as wide as its longest name.
+    let name_w = r
+        .variants
+        .iter()
+        .map(|v| v.variant.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max("variant".len());
+    let mut head = format!("{:<name_w$}", "variant");
     for h in HORIZONS_S {
         let _ = write!(
             head,
@@ -442,7 +458,7 @@ pub fn format_table(r: &PredictionReport) -> String {
     let _ = write!(head, " {:>11}", format!("MSE {last}s m²"));
     let _ = writeln!(out, "{head}");
     for v in &r.variants {
-        let mut row = format!("{:<22}", v.variant);
+        let mut row = format!("{:<name_w$}", v.variant);
         for h in &v.horizons {
             let _ = write!(row, " {:>9.3} {:>9.3}", h.ade_m, h.fde_m);
         }
@@ -453,9 +469,6 @@ pub fn format_table(r: &PredictionReport) -> String {
     out.push_str(
         "(metres, on the held-out recordings; \"(true)\": told the direction the target took)\n",
     );
-    if r.test_samples == 0 {
-        out.push_str("no held-out samples: the figures need more recordings with pairs (every --test-every-th one by id is held out)\n");
-    }
     if let Some(t) = r.train_seconds {
         let _ = writeln!(out, "networks trained in {t:.1} s");
     }
@@ -567,6 +580,26 @@ mod tests {
         let json = serde_json::to_value(&r).unwrap();
         assert_eq!(json["direction_accuracy_at_entry"], serde_json::json!(1.0));
         assert!(json["variants"][4]["ade_3s_m"].is_number(), "{json}");
+        // Every row's figures start in the same column, the longest name's included.
+        let rows: Vec<&str> = table
+            .lines()
+            .filter(|l| {
+                l.starts_with("constant velocity") || l.starts_with("LSTM + intention + ref (true)")
+            })
+            .collect();
+        assert_eq!(rows.len(), 2, "{table}");
+        assert_eq!(rows[0].len(), rows[1].len(), "{table}");
+
+        // Nothing held out (one recording): no table of NaNs, but why there is none.
+        let one = SampleSets {
+            train: sets.train.clone(),
+            test: Vec::new(),
+            train_recordings: sets.train_recordings.clone(),
+            test_recordings: Vec::new(),
+        };
+        let empty = format_table(&report(&one, &cfg, Some(&models)));
+        assert!(empty.contains("no held-out samples"), "{empty}");
+        assert!(!empty.contains("NaN") && !empty.contains("ADE"), "{empty}");
     }
 
     #[test]
