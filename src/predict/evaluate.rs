@@ -409,34 +409,9 @@ pub fn report(sets: &SampleSets, cfg: &SampleConfig, models: Option<&Models>) ->
     }
 }
 
-/// The report as a table: one row per variant, ADE / FDE at each horizon and the mean
-/// squared error over the longest.
-pub fn format_table(r: &PredictionReport) -> String {
+/// The trajectory variants' errors, one row each, under a header.
+fn trajectory_table(out: &mut String, r: &PredictionReport) {
     use std::fmt::Write;
-    let mut out = String::new();
-    let ids = |v: &[RecordingId]| {
-        v.iter()
-            .map(|i| i.0.to_string())
-            .collect::<Vec<_>>()
-            .join(",")
-    };
-    let _ = writeln!(
-        out,
-        "samples: {} for training (recordings {}), {} held out (recordings {}); history {} s at 10 Hz",
-        r.train_samples,
-        ids(&r.train_recordings),
-        r.test_samples,
-        ids(&r.test_recordings),
-        r.history_s
-    );
-    if r.test_samples == 0 {
-        // Nothing to score: a table of NaNs says less than this line.
-        out.push_str("no held-out samples: the figures need more recordings with pairs (every --test-every-th one by id is held out)\n");
-        if let Some(t) = r.train_seconds {
-            let _ = writeln!(out, "networks trained in {t:.1} s");
-        }
-        return out;
-    }
     // The variant column as wide as its longest name.
     let name_w = r
         .variants
@@ -469,10 +444,38 @@ pub fn format_table(r: &PredictionReport) -> String {
     out.push_str(
         "(metres, on the held-out recordings; \"(true)\": told the direction the target took)\n",
     );
+}
+
+/// The report as a table: one row per variant, ADE / FDE at each horizon and the mean
+/// squared error over the longest.
+pub fn format_table(r: &PredictionReport) -> String {
+    use std::fmt::Write;
+    let mut out = String::new();
+    let ids = |v: &[RecordingId]| {
+        v.iter()
+            .map(|i| i.0.to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let _ = writeln!(
+        out,
+        "samples: {} for training (recordings {}), {} held out (recordings {}); history {} s at 10 Hz",
+        r.train_samples,
+        ids(&r.train_recordings),
+        r.test_samples,
+        ids(&r.test_recordings),
+        r.history_s
+    );
+    if r.test_samples == 0 {
+        // Nothing to score: a table of NaNs says less than this line.
+        out.push_str("no held-out samples: the figures need more recordings with pairs (every --test-every-th one by id is held out)\n");
+    } else {
+        trajectory_table(&mut out, r);
+    }
     if let Some(t) = r.train_seconds {
         let _ = writeln!(out, "networks trained in {t:.1} s");
     }
-    if let Some(i) = &r.intention {
+    if let Some(i) = r.intention.as_ref().filter(|_| r.test_samples > 0) {
         let pct = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{:.3}", v));
         let _ = writeln!(
             out,
