@@ -123,6 +123,7 @@ mod tests {
             direction: Maneuver::TurningLeft,
             target_first: true,
             to_stop_line_m: None,
+            to_conflict_s: None,
             conflict_m: [0.0, 0.0],
             context: crate::predict::samples::context_of(None, &history, &history),
         };

@@ -102,10 +102,28 @@ pub struct IntentionReport {
     pub yield_accuracy: f64,
     /// Direction and yield accuracy by distance before the stop line, 10 m bins.
     pub by_distance: Vec<DistanceBin>,
+    /// Yield accuracy by how long before the first of the two reached the conflict
+    /// point the sample was cut: how far ahead who goes first is told.
+    pub yield_by_time_to_conflict: Vec<TimeBin>,
     /// How well the probabilities are calibrated.
     pub direction_calibration: Calibration,
     pub yield_calibration: Calibration,
 }
+
+/// The held-out samples cut between `from_s` and `to_s` before the first vehicle of
+/// their pair reached the conflict point.
+#[derive(Debug, Clone, Serialize)]
+pub struct TimeBin {
+    pub from_s: f64,
+    /// `None`: no upper bound.
+    pub to_s: Option<f64>,
+    pub n_samples: usize,
+    /// `None` for a bin without samples.
+    pub yield_accuracy: Option<f64>,
+}
+
+/// The bins of [`IntentionReport::yield_by_time_to_conflict`], s.
+const TIME_BINS_S: [f64; 6] = [0.0, 1.0, 2.0, 3.0, 5.0, 10.0];
 
 /// Reliability of predicted probabilities: in bins of the probability given, the share
 /// of cases that came true; the expected calibration error (ECE) is the mean gap,
@@ -338,6 +356,26 @@ pub fn intention_report(sets: &SampleSets, model: &IntentModel) -> IntentionRepo
             }
         })
         .collect();
+    let yield_by_time_to_conflict = TIME_BINS_S
+        .iter()
+        .enumerate()
+        .map(|(k, &from_s)| {
+            let to_s = TIME_BINS_S.get(k + 1).copied();
+            let band: Vec<usize> = (0..owned.len())
+                .filter(|&i| {
+                    owned[i]
+                        .to_conflict_s
+                        .is_some_and(|t| t >= from_s && to_s.is_none_or(|hi| t < hi))
+                })
+                .collect();
+            TimeBin {
+                from_s,
+                to_s,
+                n_samples: band.len(),
+                yield_accuracy: opt(share(band.iter().map(yield_hit))),
+            }
+        })
+        .collect();
     let direction_cases: Vec<(f64, bool)> = got
         .iter()
         .zip(&owned)
@@ -365,6 +403,7 @@ pub fn intention_report(sets: &SampleSets, model: &IntentModel) -> IntentionRepo
         lane_prior_direction_accuracy_at_30m: opt(share(thirty_vehicles.iter().map(prior_hit))),
         yield_accuracy: share(all.iter().map(yield_hit)),
         by_distance,
+        yield_by_time_to_conflict,
         direction_calibration: calibration(&direction_cases),
         yield_calibration: calibration(&yield_cases),
     }
@@ -519,6 +558,24 @@ pub fn format_table(r: &PredictionReport) -> String {
         }
         let _ = writeln!(
             out,
+            "{:<22} {:>9} {:>10}",
+            "before the conflict", "samples", "yield"
+        );
+        for b in &i.yield_by_time_to_conflict {
+            let span = match b.to_s {
+                Some(to) => format!("{}–{} s", b.from_s, to),
+                None => format!("{} s or more", b.from_s),
+            };
+            let _ = writeln!(
+                out,
+                "{:<22} {:>9} {:>10}",
+                span,
+                b.n_samples,
+                pct(b.yield_accuracy)
+            );
+        }
+        let _ = writeln!(
+            out,
             "calibration (expected calibration error): direction {:.3}, yield {:.3}",
             i.direction_calibration.ece, i.yield_calibration.ece
         );
@@ -580,6 +637,20 @@ mod tests {
         assert!(table.contains("constant velocity"), "{table}");
         assert!(table.contains("ADE 3s"), "{table}");
         assert!(table.contains("LSTM + intention + ref"), "{table}");
+        // The crossing's samples are cut up to 4.2 s before car 1 reaches the conflict
+        // point: every one lands in a bin below 5 s, and all are told right.
+        let bins = &i.yield_by_time_to_conflict;
+        assert_eq!(bins.len(), 6);
+        let counted: usize = bins.iter().map(|b| b.n_samples).sum();
+        assert_eq!(counted, sets.test.len());
+        assert_eq!(bins[5].n_samples + bins[4].n_samples, 0, "{bins:?}");
+        assert!(
+            bins[..4].iter().all(|b| b.yield_accuracy == Some(1.0)),
+            "{bins:?}"
+        );
+        assert_eq!(bins[5].yield_accuracy, None);
+        assert!(table.contains("before the conflict"), "{table}");
+        assert!(table.contains("10 s or more"), "{table}");
         let json = serde_json::to_value(&r).unwrap();
         assert_eq!(json["direction_accuracy_at_entry"], serde_json::json!(1.0));
         assert!(json["variants"][4]["ade_3s_m"].is_number(), "{json}");

@@ -135,6 +135,9 @@ pub struct Sample {
     /// How far the target is from its entry's stop line at `t0`, m (positive before it;
     /// `None` once it is past it or off its entry section).
     pub to_stop_line_m: Option<f64>,
+    /// Seconds from `t0` until the first of the two reached the conflict point (when who
+    /// goes first was decided); `None` where it is not known (a request).
+    pub to_conflict_s: Option<f64>,
     pub conflict_m: [f64; 2],
     /// The target's approach and reference paths.
     pub context: Context,
@@ -441,6 +444,7 @@ pub fn samples_of(id: RecordingId, rec: &Recording, cfg: &SampleConfig) -> Vec<S
                     f,
                     fps,
                     site.as_ref(),
+                    decided,
                 ) {
                     out.push(s);
                 }
@@ -466,6 +470,7 @@ fn sample_at(
     horizon_len: usize,
     fps: f64,
     site: Option<&SiteModel>,
+    decided: u32,
 ) -> Option<Sample> {
     let frame = |k: i64| TrackPoints::frame(t0, fps, k);
     let target_history = tp.history(t0, fps, history_len)?;
@@ -489,6 +494,7 @@ fn sample_at(
         direction,
         target_first: pair.first_through == target,
         to_stop_line_m,
+        to_conflict_s: Some((i64::from(decided) - t0) as f64 / fps),
         conflict_m: [pair.conflict_x_m, pair.conflict_y_m],
         context: context_of(site, &target_history, &other_history),
         target_history,
@@ -599,6 +605,9 @@ pub(crate) mod tests {
         assert_eq!(first.direction, Maneuver::GoingStraight);
         assert!(first.target_first);
         assert_eq!(first.to_stop_line_m, Some(28.0));
+        // Car 1 is on the conflict point at frame 186, 4.2 s after frame 60.
+        assert!((first.to_conflict_s.unwrap() - 4.2).abs() < 1e-9);
+        assert!(s.last().unwrap().to_conflict_s.unwrap() < 0.5);
         // The approach: travelling east on the west arm; the straight path ahead lies
         // along the lane (y = -1.75), every 4 m.
         assert!(first.context.travel_rad.cos() > 0.999);

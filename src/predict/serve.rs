@@ -144,6 +144,7 @@ impl Bundle {
             direction: Maneuver::GoingStraight,
             target_first: false,
             to_stop_line_m: None,
+            to_conflict_s: None,
             conflict_m: [0.0; 2],
         };
         let intention = self.intent.predict(&[&sample])[0];
