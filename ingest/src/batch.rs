@@ -177,6 +177,7 @@ async fn one(
         db: opts.run.db.clone(),
         data_dir: opts.run.data_dir.clone(),
         detector: opts.run.detector.clone(),
+        whole_frame: opts.run.whole_frame,
     };
     let config = serde_json::json!({
         "site": site.as_ref().map(|p| p.display().to_string()),

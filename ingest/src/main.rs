@@ -260,6 +260,11 @@ enum BenchStage {
         /// detector measured apart from the background model.
         #[arg(long)]
         true_background: bool,
+        /// The classical detector tests every road pixel of every frame instead of
+        /// searching the frame at half resolution first (the same masks, slower: the
+        /// baseline of that search).
+        #[arg(long)]
+        whole_frame: bool,
         #[command(flatten)]
         detector: DetectorArgs,
     },
@@ -287,6 +292,9 @@ enum BenchStage {
         truth: PathBuf,
         #[arg(long)]
         json: bool,
+        /// Without the classical detector's half-resolution search (its baseline).
+        #[arg(long)]
+        whole_frame: bool,
         #[command(flatten)]
         detector: DetectorArgs,
     },
@@ -487,12 +495,14 @@ fn run(cli: Cli) -> Result<()> {
                     json,
                     save,
                     true_background,
+                    whole_frame,
                     detector,
                 },
         } => {
             let t = urbanflow::truth::Truth::read(&truth)?;
             let mut opts = detect::DetectOptions::new(t.meta.m_per_px);
             opts.detector = detector.choice()?;
+            opts.classical.coarse_search = !whole_frame;
             if true_background {
                 let p = truth.join("background.png");
                 anyhow::ensure!(p.is_file(), "{} has no background.png", truth.display());
@@ -608,6 +618,7 @@ fn run(cli: Cli) -> Result<()> {
                 db,
                 data_dir,
                 detector: detector.choice()?,
+                whole_frame: false,
             };
             let rt = tokio::runtime::Builder::new_current_thread()
                 .enable_all()
@@ -658,6 +669,7 @@ fn run(cli: Cli) -> Result<()> {
                     db,
                     data_dir,
                     detector: detector.choice()?,
+                    whole_frame: false,
                 },
             };
             let rt = tokio::runtime::Builder::new_multi_thread()
@@ -717,10 +729,12 @@ fn run(cli: Cli) -> Result<()> {
                 BenchStage::Pipeline {
                     truth,
                     json,
+                    whole_frame,
                     detector,
                 },
         } => {
-            let report = urbanflow_ingest::pipeline_bench::run(&truth, detector.choice()?)?;
+            let report =
+                urbanflow_ingest::pipeline_bench::run(&truth, detector.choice()?, whole_frame)?;
             print_report(
                 json,
                 &report,

@@ -34,7 +34,11 @@ pub fn peak_rss_mib() -> Option<f64> {
 
 /// Runs the bench on the truth folder's video with its `site.json` (or the truth's scale
 /// and an inferred site).
-pub fn run(truth_dir: &Path, detector: DetectorChoice) -> Result<PipelineReport> {
+pub fn run(
+    truth_dir: &Path,
+    detector: DetectorChoice,
+    whole_frame: bool,
+) -> Result<PipelineReport> {
     let truth = urbanflow::truth::Truth::read(truth_dir)?;
     let video = TruthPaths::new(truth_dir).video();
     let decode = crate::stabilize::bench::decode_fps(&video)?;
@@ -46,6 +50,7 @@ pub fn run(truth_dir: &Path, detector: DetectorChoice) -> Result<PipelineReport>
         db: tmp.join("unused.db"),
         data_dir: tmp.clone(),
         detector,
+        whole_frame,
     };
     let t = Instant::now();
     let sha = worker::sha256_file(&video)?;

@@ -28,6 +28,9 @@ pub struct RunOptions {
     pub db: PathBuf,
     pub data_dir: PathBuf,
     pub detector: DetectorChoice,
+    /// The classical detector tests every road pixel of every frame, without its
+    /// half-resolution search (the same detections, slower: that search's baseline).
+    pub whole_frame: bool,
 }
 
 /// What one run made.
@@ -110,6 +113,7 @@ pub fn process(
     let (site_file, m_per_px) = site_and_scale(opts)?;
     let mut dopts = DetectOptions::new(m_per_px);
     dopts.detector = opts.detector.clone();
+    dopts.classical.coarse_search = !opts.whole_frame;
     let run = detect::detect_video(video, &dopts, progress)?;
     let info = crate::video::FrameSource::open(video)?.info;
     let n_frames = run.stabilization.alignments.len() as u32;
@@ -150,6 +154,7 @@ pub fn process(
 
     let config = serde_json::json!({
         "detector": dopts.detector.name(),
+        "half_resolution_search": dopts.classical.coarse_search,
         "stabilization": { "method": format!("{:?}", dopts.method), "downsample": dopts.downsample },
         "m_per_px": m_per_px,
         "site": if opts.site.is_some() { "file" } else { "inferred" },

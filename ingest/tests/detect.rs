@@ -1,5 +1,6 @@
 //! Detection end to end on a synthetic recording: the classical detector finds the moving
-//! vehicles with tight oriented boxes, its report has the documented keys, detections
+//! vehicles with tight oriented boxes (the same ones with and without its half-resolution
+//! search), its report has the documented keys, detections
 //! round-trip through their CSV, and the training-set export labels what the truth holds.
 
 mod common;
@@ -55,6 +56,16 @@ fn classical_detector_finds_moving_vehicles_with_tight_boxes() {
             .iter()
             .all(|d| !d.axis_aligned && d.length_px >= d.width_px)
     );
+    // Searching each frame at half resolution first changes no detection.
+    let mut whole = opts.clone();
+    whole.classical.coarse_search = false;
+    let baseline = detect::detect_video(
+        &TruthPaths::new(dir.path()).video(),
+        &whole,
+        &mut |_, _, _| {},
+    )
+    .unwrap();
+    assert_eq!(baseline.detections, run.detections);
 }
 
 #[test]

@@ -401,6 +401,21 @@ pub fn warp_to_reference_within(
     size: Size,
     region: Option<&[core::Rect]>,
 ) -> opencv::Result<Mat> {
+    let mut out = Mat::new_size_with_default(size, frame.typ(), Scalar::all(0.0))?;
+    let whole = core::Rect::new(0, 0, size.width, size.height);
+    warp_into(frame, ref_from_frame, &mut out, region.unwrap_or(&[whole]))?;
+    Ok(out)
+}
+
+/// Warps `frame` by `ref_from_frame` into the rectangles `region` of `out` (bilinear, as
+/// [`warp_to_reference_within`]); the rest of `out` is left as it is.
+pub fn warp_into(
+    frame: &Mat,
+    ref_from_frame: &Homography,
+    out: &mut Mat,
+    region: &[core::Rect],
+) -> opencv::Result<()> {
+    let size = out.size()?;
     let (fw, fh) = (frame.cols() as f64, frame.rows() as f64);
     let corners: Option<Vec<Vec2>> = [(0.0, 0.0), (fw, 0.0), (fw, fh), (0.0, fh)]
         .iter()
@@ -426,8 +441,7 @@ pub fn warp_to_reference_within(
         // A horizon crosses the frame: no bounding box, the whole output.
         None => whole,
     };
-    let mut out = Mat::new_size_with_default(size, frame.typ(), Scalar::all(0.0))?;
-    for r in region.unwrap_or(std::slice::from_ref(&whole)) {
+    for r in region {
         let rect = *r & footprint;
         if rect.width <= 0 || rect.height <= 0 {
             continue;
@@ -435,7 +449,7 @@ pub fn warp_to_reference_within(
         let shifted =
             Homography::translation(-rect.x as f64, -rect.y as f64).compose(ref_from_frame);
         let shifted = crate::cvmat::mat_from_homography(&shifted)?;
-        let mut roi = Mat::roi_mut(&mut out, rect)?;
+        let mut roi = Mat::roi_mut(out, rect)?;
         imgproc::warp_perspective(
             frame,
             &mut roi,
@@ -446,7 +460,7 @@ pub fn warp_to_reference_within(
             Scalar::all(0.0),
         )?;
     }
-    Ok(out)
+    Ok(())
 }
 
 /// The rectangles that cover the set pixels of `mask` (one byte per pixel, `width`

@@ -7,9 +7,10 @@
 //! Works in reference-frame pixels; the scale (`m_per_px`) turns sizes into classes.
 
 use super::background::{
-    Background, frame_footprint, lum, mask_cover, median_ratio, warp_to_reference_within,
+    Background, frame_footprint, lum, mask_cover, median_ratio, warp_into, warp_to_reference_within,
 };
 use super::canvas::Canvas;
+use super::tiles::{TILE_PX, Tiles, intersect_runs};
 use crate::cvmat::{disk, morph};
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
 use opencv::imgproc;
@@ -66,6 +67,13 @@ pub struct ClassicalConfig {
     /// With a road mask, a frame is warped onto the canvas only within this distance of
     /// the road (what boxes are completed over beyond their blob lies on the road), m.
     pub warp_margin_m: f64,
+    /// Look for the changed parts of a frame at half resolution first (every second
+    /// pixel of every second row) and work at full resolution only in the tiles around
+    /// them ([`super::tiles`]) and where the boxes' refinements look. The masks are the
+    /// same as over the whole canvas: a pixel that survives the masks' opening (3×3)
+    /// lies in a 3×3 block of changed pixels, and every such block holds a pixel of
+    /// the half-resolution grid. `false` works on the whole road in every frame.
+    pub coarse_search: bool,
 }
 
 impl ClassicalConfig {
@@ -87,6 +95,7 @@ impl ClassicalConfig {
             join_gap_m: 1.0,
             min_truncated_share: 0.5,
             warp_margin_m: 2.0,
+            coarse_search: true,
         }
     }
 }
@@ -100,17 +109,20 @@ pub struct ClassicalDetector {
     /// The background's canvas: the detector works on it, its detections leave in
     /// reference-frame pixels.
     canvas: Canvas,
-    /// The pixels whose ratio to the background gives a frame's exposure gain.
+    /// The pixels whose ratio to the background gives a frame's exposure gain (on the
+    /// half-resolution grid: even rows and columns).
     gain_grid: Vec<usize>,
     size: Size,
     /// 255 on the road (detections elsewhere are dropped).
     road: Option<Vec<u8>>,
     /// The road's runs of pixels in each row, `start..end` in row-major pixel indices
-    /// (all of the canvas without a road mask): the foreground is tested there only.
+    /// (every row whole without a road mask): the foreground is tested there only...
     road_runs: Vec<(usize, usize)>,
-    /// The canvas rectangles a frame is warped into: those covering the road and its
-    /// margin, or all of the canvas without a road mask.
-    warp_region: Option<Vec<core::Rect>>,
+    /// ...those of row `y` being `road_runs[road_rows[y]..road_rows[y + 1]]`.
+    road_rows: Vec<usize>,
+    /// The columns `x0..x1` a frame is warped into in each band of [`TILE_PX`] rows:
+    /// those covering the road and its margin, or all of them without a road mask.
+    warp_bands: Vec<Vec<(usize, usize)>>,
     open_kernel: Mat,
     close_kernel: Mat,
 }
@@ -161,6 +173,72 @@ impl SliceCensus {
     fn vehicle(&self) -> f64 {
         self.foreground + self.held
     }
+}
+
+/// Rectangles given band by band, top to bottom, each merged with the one just above it
+/// that spans the same columns (a warp call has a cost of its own).
+fn merge_down(rects: Vec<core::Rect>) -> Vec<core::Rect> {
+    let mut out: Vec<core::Rect> = Vec::with_capacity(rects.len());
+    // The rectangles of `out` that end where the current band starts.
+    let mut open: Vec<usize> = Vec::new();
+    let mut band_y = i32::MIN;
+    let mut next_open = Vec::new();
+    for r in rects {
+        if r.y != band_y {
+            open = std::mem::take(&mut next_open);
+            open.retain(|&i| out[i].y + out[i].height == r.y);
+            band_y = r.y;
+        }
+        match open
+            .iter()
+            .find(|&&i| out[i].x == r.x && out[i].width == r.width)
+        {
+            Some(&i) => {
+                out[i].height += r.height;
+                next_open.push(i);
+            }
+            None => {
+                next_open.push(out.len());
+                out.push(r);
+            }
+        }
+    }
+    out
+}
+
+/// The line between two boxes that [`ClassicalDetector::join_one`] follows: from the
+/// first's centre `along` to the second's `apart` px away, slices `half_w` either side
+/// along `across`; the union spans `lo..hi` along it (from the first's centre) and is
+/// `wide` across; `line` is the direction's angle.
+struct JoinLine {
+    along: Vec2,
+    across: Vec2,
+    line: f64,
+    apart: f64,
+    lo: f64,
+    hi: f64,
+    wide: f64,
+    half_w: f64,
+}
+
+/// Where [`ClassicalDetector::complete_in_background`] looks: up to `max_len` px of
+/// vehicle along `along`, slices `half_w` either side along `across`.
+struct Completion {
+    max_len: f64,
+    along: Vec2,
+    across: Vec2,
+    half_w: f64,
+}
+
+/// The canvas pixels (rounded) of a slice across a box at `at`: a pixel apart from
+/// `-half_w` to `half_w` along `across`.
+fn slice_pixels(at: Vec2, across: Vec2, half_w: f64) -> impl Iterator<Item = (i64, i64)> {
+    std::iter::successors(Some(-half_w), |u| Some(u + 1.0))
+        .take_while(move |&u| u <= half_w)
+        .map(move |u| {
+            let q = at + across * u;
+            (q.x.round() as i64, q.y.round() as i64)
+        })
 }
 
 /// The dark vehicles among the shadow-like blobs (255 in the mask returned): a blob of
@@ -336,33 +414,44 @@ impl ClassicalDetector {
             Some(m) => Some(m.data_bytes()?.to_vec()),
             None => None,
         };
-        let mut gain_grid = background.canvas.reference_grid(29);
-        let warp_region = match road_mask {
-            Some(m) => {
-                let margin_px = (cfg.warp_margin_m / cfg.m_per_px).ceil() as i32;
-                let near = morph(m, imgproc::MORPH_DILATE, &disk(2 * margin_px + 1)?)?;
-                let near = near.data_bytes()?;
-                // The exposure gain from the pixels that are warped.
-                gain_grid.retain(|&p| near[p] != 0);
-                Some(mask_cover(near, size.width as usize, 16, 32))
+        let (width, height) = (size.width as usize, size.height as usize);
+        let mut gain_grid: Vec<usize> = background
+            .canvas
+            .reference_grid(29)
+            .into_iter()
+            .map(|p| ((p / width) & !1) * width + ((p % width) & !1))
+            .collect();
+        gain_grid.dedup();
+        let mut warp_bands = vec![vec![(0, width)]; height.div_ceil(TILE_PX)];
+        if let Some(m) = road_mask {
+            let margin_px = (cfg.warp_margin_m / cfg.m_per_px).ceil() as i32;
+            let near = morph(m, imgproc::MORPH_DILATE, &disk(2 * margin_px + 1)?)?;
+            let near = near.data_bytes()?;
+            // The exposure gain from the pixels that are warped.
+            gain_grid.retain(|&p| near[p] != 0);
+            warp_bands.iter_mut().for_each(Vec::clear);
+            for r in mask_cover(near, width, TILE_PX, 32) {
+                let band = r.y as usize / TILE_PX;
+                warp_bands[band].push((r.x as usize, (r.x + r.width) as usize));
             }
-            None => None,
-        };
-        let width = size.width as usize;
-        let road_runs = match &road {
-            Some(r) => {
-                let mut runs = Vec::new();
-                for (y, row) in r.chunks_exact(width).enumerate() {
+        }
+        let mut road_runs = Vec::new();
+        let mut road_rows = vec![0];
+        for y in 0..height {
+            match &road {
+                Some(r) => {
+                    let row = &r[y * width..(y + 1) * width];
+                    let mut runs = Vec::new();
                     row_runs(row, row, y, &mut runs);
+                    road_runs.extend(runs.iter().map(|r| (y * width + r.x0, y * width + r.x1)));
                 }
-                runs.iter()
-                    .map(|r| (r.y * width + r.x0, r.y * width + r.x1))
-                    .collect()
+                None => road_runs.push((y * width, (y + 1) * width)),
             }
-            None => vec![(0, size.area() as usize)],
-        };
+            road_rows.push(road_runs.len());
+        }
         Ok(ClassicalDetector {
             road_runs,
+            road_rows,
             cfg,
             background: background.image.clone(),
             road_colour: background.road_colour.clone(),
@@ -371,7 +460,7 @@ impl ClassicalDetector {
             gain_grid,
             size,
             road,
-            warp_region,
+            warp_bands,
             open_kernel: imgproc::get_structuring_element(
                 imgproc::MORPH_RECT,
                 Size::new(3, 3),
@@ -390,27 +479,78 @@ impl ClassicalDetector {
         ref_from_frame: &Homography,
     ) -> opencv::Result<Vec<Detection>> {
         let canvas_from_frame = self.canvas.canvas_from_ref().compose(ref_from_frame);
-        let warped = warp_to_reference_within(
+        let (width, height) = (self.size.width as usize, self.size.height as usize);
+        let valid = frame_footprint(frame_bgr.size()?, &canvas_from_frame, self.size, 1)?;
+        let v = valid.data_bytes()?;
+        let (tiles, coarse_gain) = if self.cfg.coarse_search {
+            let (tiles, gain) = self.changed_tiles(frame_bgr, &canvas_from_frame, v)?;
+            (tiles.grown(), Some(gain))
+        } else {
+            (Tiles::all(width, height), None)
+        };
+        let mut warped = Mat::new_size_with_default(self.size, core::CV_8UC3, Scalar::all(0.0))?;
+        warp_into(
             frame_bgr,
             &canvas_from_frame,
-            self.size,
-            self.warp_region.as_deref(),
+            &mut warped,
+            &self.warp_rects(&tiles),
         )?;
-        let valid = frame_footprint(frame_bgr.size()?, &canvas_from_frame, self.size, 1)?;
-        let (w, v) = (warped.data_bytes()?, valid.data_bytes()?);
-        let gain = frame_gain(w, &self.background, v, &self.gain_grid);
-        let (mask, shadow_like) = self.masks_with_gain(&warped, &valid, gain)?;
+        let gain = match coarse_gain {
+            Some(g) => g,
+            None => {
+                let w = warped.data_bytes()?;
+                frame_gain(&self.gain_grid, &self.background, v, |p| {
+                    &w[p * 3..p * 3 + 3]
+                })
+            }
+        };
+        let (mask, shadow_like) = self.masks_within(&warped, &valid, gain, &tiles)?;
         let mut found = self.boxes(frame_index, &mask, &valid)?;
         let dark = shadow_like.data_bytes()?;
-        let sun = shadow_side(&found, dark, self.size.width as usize);
-        let px = FramePixels {
-            warped: w,
+        let sun = shadow_side(&found, dark, width);
+        // The refinements read the frame beyond the blobs: those pixels are warped
+        // before each step that reads them.
+        let mut warped_tiles = tiles;
+        let mut warp_for = |reach: Tiles, warped: &mut Mat| -> opencv::Result<()> {
+            let missing = reach.minus(&warped_tiles);
+            if missing.count() > 0 {
+                warp_into(
+                    frame_bgr,
+                    &canvas_from_frame,
+                    warped,
+                    &self.warp_rects(&missing),
+                )?;
+                warped_tiles.add(&missing);
+            }
+            Ok(())
+        };
+        let refined = self.road_typical.len() == v.len() * 3;
+        let masks = FramePixels {
+            warped: &[],
             valid: v,
             mask: mask.data_bytes()?,
             dark,
             gain,
         };
-        self.join_over_background(&mut found, &px);
+        loop {
+            if refined {
+                warp_for(self.join_reach(&found), &mut warped)?;
+            }
+            let px = FramePixels {
+                warped: warped.data_bytes()?,
+                ..masks
+            };
+            if !self.join_one(&mut found, &px) {
+                break;
+            }
+        }
+        if refined {
+            warp_for(self.completion_reach(&found), &mut warped)?;
+        }
+        let px = FramePixels {
+            warped: warped.data_bytes()?,
+            ..masks
+        };
         let boxes_found = found.clone();
         for d in found.iter_mut().filter(|d| !d.truncated) {
             self.complete_in_background(d, &px);
@@ -422,6 +562,130 @@ impl ClassicalDetector {
             self.canvas.to_reference(d);
         }
         Ok(found)
+    }
+
+    /// The tiles in which the frame, warped at half resolution (every second pixel of
+    /// every second row of the canvas), differs from the background on the road as the
+    /// foreground test has it (any channel beyond `fg_levels` of the background times
+    /// the gain), and that gain, measured on the same grid.
+    fn changed_tiles(
+        &self,
+        frame_bgr: &Mat,
+        canvas_from_frame: &Homography,
+        v: &[u8],
+    ) -> opencv::Result<(Tiles, f32)> {
+        let (width, height) = (self.size.width as usize, self.size.height as usize);
+        let (cw, ch) = (width.div_ceil(2), height.div_ceil(2));
+        let half = Homography::from_row_major([0.5, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0])
+            .compose(canvas_from_frame);
+        // Coarse pixel (i, j) is canvas pixel (2i, 2j).
+        let region: Vec<core::Rect> = self
+            .warp_rects(&Tiles::all(width, height))
+            .iter()
+            .map(|r| {
+                let (x0, y0) = (r.x / 2, r.y / 2);
+                core::Rect::new(
+                    x0,
+                    y0,
+                    (r.x + r.width + 1) / 2 - x0,
+                    (r.y + r.height + 1) / 2 - y0,
+                )
+            })
+            .collect();
+        let coarse = warp_to_reference_within(
+            frame_bgr,
+            &half,
+            Size::new(cw as i32, ch as i32),
+            Some(&region),
+        )?;
+        let c = coarse.data_bytes()?;
+        let at = |p: usize| {
+            let i = (p / width / 2) * cw + (p % width) / 2;
+            &c[i * 3..i * 3 + 3]
+        };
+        let gain = frame_gain(&self.gain_grid, &self.background, v, at);
+        let unchanged = unchanged_levels(gain, self.cfg.fg_levels as f32);
+        let bg = &self.background;
+        let mut tiles = Tiles::none(width, height);
+        for y in (0..height).step_by(2) {
+            let (row, coarse_row) = (y * width, (y / 2) * cw);
+            for &(s, e) in &self.road_runs[self.road_rows[y]..self.road_rows[y + 1]] {
+                for x in (s - row + (s - row) % 2..e - row).step_by(2) {
+                    let p = row + x;
+                    if v[p] == 0 {
+                        continue;
+                    }
+                    let i = (coarse_row + x / 2) * 3;
+                    let (px, bp) = (&c[i..i + 3], &bg[p * 3..p * 3 + 3]);
+                    if !(0..3).all(|k| {
+                        let (lo, hi) = unchanged[bp[k] as usize];
+                        (lo..=hi).contains(&px[k])
+                    }) {
+                        tiles.mark(x as i64, y as i64);
+                    }
+                }
+            }
+        }
+        Ok((tiles, gain))
+    }
+
+    /// The rectangles of `tiles` that lie in the warp region.
+    fn warp_rects(&self, tiles: &Tiles) -> Vec<core::Rect> {
+        let height = self.size.height as usize;
+        let mut rects = Vec::new();
+        for (ty, band) in self.warp_bands.iter().enumerate() {
+            let (y0, y1) = (ty * TILE_PX, ((ty + 1) * TILE_PX).min(height));
+            for (x0, x1) in intersect_runs(&tiles.column_runs(ty), band) {
+                rects.push(core::Rect::new(
+                    x0 as i32,
+                    y0 as i32,
+                    (x1 - x0) as i32,
+                    (y1 - y0) as i32,
+                ));
+            }
+        }
+        merge_down(rects)
+    }
+
+    /// The tiles that the joins of `found` may read ([`Self::join_one`]).
+    fn join_reach(&self, found: &[Detection]) -> Tiles {
+        let mut reach = Tiles::none(self.size.width as usize, self.size.height as usize);
+        for (i, a) in found.iter().enumerate() {
+            for b in &found[i + 1..] {
+                if let Some(line) = self.join_line(a, b) {
+                    let mut t = 0.0;
+                    while t <= line.apart {
+                        for (x, y) in
+                            slice_pixels(a.center() + line.along * t, line.across, line.half_w)
+                        {
+                            reach.mark(x, y);
+                        }
+                        t += 1.0;
+                    }
+                }
+            }
+        }
+        reach
+    }
+
+    /// The tiles that the completions of `found` may read ([`Self::complete_in_background`]).
+    fn completion_reach(&self, found: &[Detection]) -> Tiles {
+        let mut reach = Tiles::none(self.size.width as usize, self.size.height as usize);
+        for d in found.iter().filter(|d| !d.truncated) {
+            let c = self.completion_geometry(d);
+            let room = c.max_len - d.length_px;
+            for sign in [1.0f64, -1.0] {
+                let end = d.center() + c.along * (sign * d.length_px / 2.0);
+                let mut t = 1.0;
+                while t <= room + 1.0 {
+                    for (x, y) in slice_pixels(end + c.along * (sign * t), c.across, c.half_w) {
+                        reach.mark(x, y);
+                    }
+                    t += 1.0;
+                }
+            }
+        }
+        reach
     }
 
     /// Lengthens a box over dark glass at its end away from the sun: a van's or a
@@ -547,11 +811,7 @@ impl ClassicalDetector {
         let (mut n, mut fg, mut held) = (0usize, 0usize, 0usize);
         // Over the pixels whose road colour is known, held whatever the masks say.
         let (mut known, mut held_any) = (0usize, 0usize);
-        let mut u = -half_w;
-        while u <= half_w {
-            let q = at + across * u;
-            let (x, y) = (q.x.round() as i64, q.y.round() as i64);
-            u += 1.0;
+        for (x, y) in slice_pixels(at, across, half_w) {
             if x < 0 || y < 0 || x >= width || y >= height {
                 continue;
             }
@@ -590,77 +850,95 @@ impl ClassicalDetector {
     /// slices 30% held: road between them (a queue's gap), or markings with road between
     /// (a crosswalk), is no vehicle. The boxes must lie along the line through their
     /// centres (side by side they lie across it), and their union be no longer than a bus.
-    fn join_over_background(&self, found: &mut Vec<Detection>, px: &FramePixels) {
+    /// One pair at a time: `false` when no pair is joined.
+    fn join_one(&self, found: &mut Vec<Detection>, px: &FramePixels) -> bool {
         if self.road_typical.len() != px.valid.len() * 3 {
-            return;
+            return false;
         }
-        let k = self.cfg.m_per_px;
-        let max_turn = 20f64.to_radians();
-        loop {
-            let mut joined = None;
-            'search: for i in 0..found.len() {
-                for j in i + 1..found.len() {
-                    let (a, b) = (&found[i], &found[j]);
-                    if a.truncated || b.truncated {
-                        continue;
-                    }
-                    let offset = b.center() - a.center();
-                    let apart = offset.norm();
-                    if apart < 1.0 || apart * k > 13.0 {
-                        continue;
-                    }
-                    let along = offset / apart;
-                    let line = along.y.atan2(along.x);
-                    if fold_axis(a.axis_ref_rad - line).abs() > max_turn
-                        || fold_axis(b.axis_ref_rad - line).abs() > max_turn
-                    {
-                        continue;
-                    }
-                    let across = Vec2::new(-along.y, along.x);
-                    // Along the line from a's centre: a's back end to b's front end.
-                    let (lo, hi) = (-a.length_px / 2.0, apart + b.length_px / 2.0);
-                    let wide = a.width_px.max(b.width_px);
-                    if (hi - lo) * k > 13.0 || wide * k > MAX_VEHICLE_WIDTH_M {
-                        continue;
-                    }
-                    let half_w = (a.width_px.min(b.width_px) / 2.0 - 1.0).max(1.0);
-                    let (mut t, mut misses, mut held, mut one) = (0.0, 0, 0, true);
-                    while t <= apart && one {
-                        let at = a.center() + along * t;
-                        let census = self
-                            .slice_census(at, across, half_w, px)
-                            .unwrap_or_default();
-                        if census.foreground >= 0.5 || census.vehicle() >= 0.7 {
-                            misses = 0;
-                            if census.held >= 0.3 {
-                                held += 1;
-                            }
-                        } else {
-                            misses += 1;
-                            one = misses < 3;
+        let mut joined = None;
+        'search: for i in 0..found.len() {
+            for j in i + 1..found.len() {
+                let a = &found[i];
+                let Some(l) = self.join_line(a, &found[j]) else {
+                    continue;
+                };
+                let (mut t, mut misses, mut held, mut one) = (0.0, 0, 0, true);
+                while t <= l.apart && one {
+                    let at = a.center() + l.along * t;
+                    let census = self
+                        .slice_census(at, l.across, l.half_w, px)
+                        .unwrap_or_default();
+                    if census.foreground >= 0.5 || census.vehicle() >= 0.7 {
+                        misses = 0;
+                        if census.held >= 0.3 {
+                            held += 1;
                         }
-                        t += 1.0;
+                    } else {
+                        misses += 1;
+                        one = misses < 3;
                     }
-                    if one && held >= 3 {
-                        let centre = a.center() + along * ((lo + hi) / 2.0);
-                        joined = Some((i, j, centre, line, hi - lo, wide));
-                        break 'search;
-                    }
+                    t += 1.0;
+                }
+                if one && held >= 3 {
+                    let centre = a.center() + l.along * ((l.lo + l.hi) / 2.0);
+                    joined = Some((i, j, centre, l.line, l.hi - l.lo, l.wide));
+                    break 'search;
                 }
             }
-            let Some((i, j, centre, axis, length, wide)) = joined else {
-                return;
-            };
-            let b = found.swap_remove(j);
-            let a = &mut found[i];
-            a.x_ref_px = centre.x;
-            a.y_ref_px = centre.y;
-            a.axis_ref_rad = fold_axis(axis);
-            a.length_px = length;
-            a.width_px = wide;
-            a.score = a.score.max(b.score);
-            a.class = class_from_size(length * k, wide * k);
         }
+        let Some((i, j, centre, axis, length, wide)) = joined else {
+            return false;
+        };
+        let k = self.cfg.m_per_px;
+        let b = found.swap_remove(j);
+        let a = &mut found[i];
+        a.x_ref_px = centre.x;
+        a.y_ref_px = centre.y;
+        a.axis_ref_rad = fold_axis(axis);
+        a.length_px = length;
+        a.width_px = wide;
+        a.score = a.score.max(b.score);
+        a.class = class_from_size(length * k, wide * k);
+        true
+    }
+
+    /// The line along which two boxes may be one vehicle ([`Self::join_one`]): neither
+    /// cut by the border, centres at most 13 m apart, both within 20° of the line through
+    /// them, their union no longer than a bus nor wider than any vehicle.
+    fn join_line(&self, a: &Detection, b: &Detection) -> Option<JoinLine> {
+        let k = self.cfg.m_per_px;
+        let max_turn = 20f64.to_radians();
+        if a.truncated || b.truncated {
+            return None;
+        }
+        let offset = b.center() - a.center();
+        let apart = offset.norm();
+        if apart < 1.0 || apart * k > 13.0 {
+            return None;
+        }
+        let along = offset / apart;
+        let line = along.y.atan2(along.x);
+        if fold_axis(a.axis_ref_rad - line).abs() > max_turn
+            || fold_axis(b.axis_ref_rad - line).abs() > max_turn
+        {
+            return None;
+        }
+        // Along the line from a's centre: a's back end to b's front end.
+        let (lo, hi) = (-a.length_px / 2.0, apart + b.length_px / 2.0);
+        let wide = a.width_px.max(b.width_px);
+        if (hi - lo) * k > 13.0 || wide * k > MAX_VEHICLE_WIDTH_M {
+            return None;
+        }
+        Some(JoinLine {
+            along,
+            across: Vec2::new(-along.y, along.x),
+            line,
+            apart,
+            lo,
+            hi,
+            wide,
+            half_w: (a.width_px.min(b.width_px) / 2.0 - 1.0).max(1.0),
+        })
     }
 
     /// Lengthens a box over the part of its vehicle that the background holds: a vehicle
@@ -676,10 +954,12 @@ impl ClassicalDetector {
             return;
         }
         let k = self.cfg.m_per_px;
-        let max_len = if d.width_px * k < 2.3 { 6.2 } else { 13.0 } / k;
-        let along = unit(d.axis_ref_rad);
-        let across = Vec2::new(-along.y, along.x);
-        let half_w = (d.width_px / 2.0 - 1.0).max(1.0);
+        let Completion {
+            max_len,
+            along,
+            across,
+            half_w,
+        } = self.completion_geometry(d);
         let slice_held = |at: Vec2| {
             self.slice_census(at, across, half_w, px)
                 .and_then(|c| c.held_known)
@@ -713,27 +993,63 @@ impl ClassicalDetector {
         }
     }
 
-    /// The foreground mask (255 = vehicle) of a warped frame.
-    pub fn foreground(&self, warped: &Mat, valid: &Mat) -> opencv::Result<Mat> {
-        let gain = frame_gain(
-            warped.data_bytes()?,
-            &self.background,
-            valid.data_bytes()?,
-            &self.gain_grid,
-        );
-        self.foreground_with_gain(warped, valid, gain)
+    /// Where [`Self::complete_in_background`] looks beyond a box's ends.
+    fn completion_geometry(&self, d: &Detection) -> Completion {
+        let k = self.cfg.m_per_px;
+        let along = unit(d.axis_ref_rad);
+        Completion {
+            max_len: if d.width_px * k < 2.3 { 6.2 } else { 13.0 } / k,
+            along,
+            across: Vec2::new(-along.y, along.x),
+            half_w: (d.width_px / 2.0 - 1.0).max(1.0),
+        }
     }
 
-    /// [`Self::foreground`] for a frame whose exposure gain is known.
-    fn foreground_with_gain(&self, warped: &Mat, valid: &Mat, gain: f32) -> opencv::Result<Mat> {
-        Ok(self.masks_with_gain(warped, valid, gain)?.0)
+    /// The foreground mask (255 = vehicle) of a warped frame.
+    pub fn foreground(&self, warped: &Mat, valid: &Mat) -> opencv::Result<Mat> {
+        let w = warped.data_bytes()?;
+        let v = valid.data_bytes()?;
+        let gain = frame_gain(&self.gain_grid, &self.background, v, |p| {
+            &w[p * 3..p * 3 + 3]
+        });
+        let all = Tiles::all(self.size.width as usize, self.size.height as usize);
+        Ok(self.masks_within(warped, valid, gain, &all)?.0)
     }
 
     /// The foreground mask and the mask of what is darkened evenly there and was not
-    /// taken for a vehicle (shadows, and dark glass at a vehicle's end), 255 = set.
-    fn masks_with_gain(&self, warped: &Mat, valid: &Mat, gain: f32) -> opencv::Result<(Mat, Mat)> {
+    /// taken for a vehicle (shadows, and dark glass at a vehicle's end), 255 = set, of a
+    /// frame whose exposure `gain` is known, tested in `tiles` only (the rest is unset).
+    fn masks_within(
+        &self,
+        warped: &Mat,
+        valid: &Mat,
+        gain: f32,
+        tiles: &Tiles,
+    ) -> opencv::Result<(Mat, Mat)> {
         let w = warped.data_bytes()?;
         let v = valid.data_bytes()?;
+        let width = self.size.width as usize;
+        // The road's runs within the tiles, row by row.
+        let mut tested = Vec::new();
+        for ty in 0..tiles.rows {
+            let columns = tiles.column_runs(ty);
+            if columns.is_empty() {
+                continue;
+            }
+            let rows = ty * TILE_PX..((ty + 1) * TILE_PX).min(self.size.height as usize);
+            for y in rows {
+                let road: Vec<(usize, usize)> = self.road_runs
+                    [self.road_rows[y]..self.road_rows[y + 1]]
+                    .iter()
+                    .map(|&(s, e)| (s - y * width, e - y * width))
+                    .collect();
+                tested.extend(
+                    intersect_runs(&road, &columns)
+                        .into_iter()
+                        .map(|(s, e)| (y * width + s, y * width + e)),
+                );
+            }
+        }
         // 255 in `vehicles_raw`: foreground; in `shadow_raw`: darkened evenly, a shadow
         // or a dark vehicle.
         let mut vehicles_raw =
@@ -757,8 +1073,7 @@ impl ClassicalDetector {
                 &w[p0 * 3..(p0 + n) * 3],
                 &bg[p0 * 3..(p0 + n) * 3],
             );
-            let road_here = self
-                .road_runs
+            let road_here = tested
                 .iter()
                 .map(|&(s, e)| (s.max(p0) - p0, e.min(p0 + n).saturating_sub(p0)))
                 .filter(|(s, e)| s < e);
@@ -839,21 +1154,29 @@ impl ClassicalDetector {
             let opened = morph(m, imgproc::MORPH_OPEN, &self.open_kernel)?;
             morph(&opened, imgproc::MORPH_CLOSE, &self.close_kernel)
         };
-        let vehicles = clean(&vehicles_raw)?;
-        let shadow_like = clean(&shadow_raw)?;
         let k2 = cfg.m_per_px * cfg.m_per_px;
-        let dark = dark_vehicles(
-            &vehicles,
-            &shadow_like,
-            (cfg.dark_min_area_m2 / k2) as usize,
-            cfg.dark_max_fg_share,
-        )?;
-        let mut out = Mat::default();
-        core::bitwise_or(&vehicles, &dark, &mut out, &core::no_array())?;
-        let mut rest = Mat::default();
-        core::bitwise_and(&shadow_like, &out, &mut rest, &core::no_array())?;
-        let mut left = Mat::default();
-        core::subtract(&shadow_like, &rest, &mut left, &core::no_array(), -1)?;
+        let mut out = Mat::new_size_with_default(self.size, core::CV_8UC1, Scalar::all(0.0))?;
+        let mut left = Mat::new_size_with_default(self.size, core::CV_8UC1, Scalar::all(0.0))?;
+        // Region by region: each holds whole groups of tiles, with a tile's margin
+        // around what was tested, more than the morphology reaches.
+        for r in tiles.regions() {
+            let vehicles = clean(&Mat::roi(&vehicles_raw, r)?.try_clone()?)?;
+            let shadow_like = clean(&Mat::roi(&shadow_raw, r)?.try_clone()?)?;
+            let dark = dark_vehicles(
+                &vehicles,
+                &shadow_like,
+                (cfg.dark_min_area_m2 / k2) as usize,
+                cfg.dark_max_fg_share,
+            )?;
+            let mut found = Mat::default();
+            core::bitwise_or(&vehicles, &dark, &mut found, &core::no_array())?;
+            let mut rest = Mat::default();
+            core::bitwise_and(&shadow_like, &found, &mut rest, &core::no_array())?;
+            let mut not_found = Mat::default();
+            core::subtract(&shadow_like, &rest, &mut not_found, &core::no_array(), -1)?;
+            found.copy_to(&mut Mat::roi_mut(&mut out, r)?)?;
+            not_found.copy_to(&mut Mat::roi_mut(&mut left, r)?)?;
+        }
         Ok((out, left))
     }
 
@@ -1230,16 +1553,18 @@ fn cut_lengthwise(contact: &[Vec2], axis_rad: f64) -> bool {
 
 /// The frame's exposure relative to the background: the median luminance ratio over a
 /// sparse grid of pixels (vehicles are a minority of them).
-fn frame_gain(warped: &[u8], background: &[u8], valid: &[u8], grid: &[usize]) -> f32 {
+fn frame_gain<'a>(
+    grid: &[usize],
+    background: &[u8],
+    valid: &[u8],
+    frame_at: impl Fn(usize) -> &'a [u8],
+) -> f32 {
     let mut ratios: Vec<f32> = grid
         .iter()
         .copied()
         .filter(|&p| valid[p] != 0)
         .filter_map(|p| {
-            let (a, b) = (
-                lum(&warped[p * 3..p * 3 + 3]),
-                lum(&background[p * 3..p * 3 + 3]),
-            );
+            let (a, b) = (lum(frame_at(p)), lum(&background[p * 3..p * 3 + 3]));
             (b > 40.0 && a > 0.0).then(|| a / b)
         })
         .collect();
@@ -1370,7 +1695,12 @@ mod tests {
         )
         .unwrap();
         let (mask, dark) = d
-            .masks_with_gain(&vans_in_the_sun(), &all_valid(), 1.0)
+            .masks_within(
+                &vans_in_the_sun(),
+                &all_valid(),
+                1.0,
+                &Tiles::all(W as usize, H as usize),
+            )
             .unwrap();
         let found = d.boxes(0, &mask, &all_valid()).unwrap();
         let sun = shadow_side(&found, dark.data_bytes().unwrap(), W as usize).unwrap();

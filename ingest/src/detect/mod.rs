@@ -18,6 +18,7 @@ pub mod export;
 pub mod onnx;
 pub mod road;
 pub mod standing;
+pub mod tiles;
 
 use crate::stabilize::{self, Method, Stabilization};
 use crate::video::{FrameSource, VideoError};

@@ -1,0 +1,244 @@
+//! The tiles of the canvas in which the classical detector works on a frame at full
+//! resolution: those where the frame at half resolution differs from the background,
+//! grown by one tile, and grouped into disjoint regions in which the masks are cleaned
+//! one by one. Everything else of a frame is the background and is never warped.
+
+use opencv::core::Rect;
+
+/// Canvas pixels per side of a tile (the warp region's bands are this tall too).
+pub const TILE_PX: usize = 16;
+
+/// A set of tiles over a canvas of `width` × `height` pixels (the last row and column
+/// of tiles may be cut by its border).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Tiles {
+    pub cols: usize,
+    pub rows: usize,
+    width: usize,
+    height: usize,
+    on: Vec<bool>,
+}
+
+impl Tiles {
+    /// No tile of the canvas.
+    pub fn none(width: usize, height: usize) -> Tiles {
+        let (cols, rows) = (width.div_ceil(TILE_PX), height.div_ceil(TILE_PX));
+        Tiles {
+            cols,
+            rows,
+            width,
+            height,
+            on: vec![false; cols * rows],
+        }
+    }
+
+    /// Every tile of the canvas.
+    pub fn all(width: usize, height: usize) -> Tiles {
+        let mut t = Tiles::none(width, height);
+        t.on.fill(true);
+        t
+    }
+
+    pub fn is_on(&self, tx: usize, ty: usize) -> bool {
+        self.on[ty * self.cols + tx]
+    }
+
+    pub fn count(&self) -> usize {
+        self.on.iter().filter(|&&o| o).count()
+    }
+
+    /// Takes in the tile holding pixel `(x, y)`; a pixel off the canvas is ignored.
+    pub fn mark(&mut self, x: i64, y: i64) {
+        if x >= 0 && y >= 0 && (x as usize) < self.width && (y as usize) < self.height {
+            self.on[(y as usize / TILE_PX) * self.cols + x as usize / TILE_PX] = true;
+        }
+    }
+
+    /// These tiles and their eight neighbours.
+    pub fn grown(&self) -> Tiles {
+        let mut out = Tiles::none(self.width, self.height);
+        for ty in 0..self.rows {
+            for tx in (0..self.cols).filter(|&tx| self.is_on(tx, ty)) {
+                for ny in ty.saturating_sub(1)..(ty + 2).min(self.rows) {
+                    for nx in tx.saturating_sub(1)..(tx + 2).min(self.cols) {
+                        out.on[ny * self.cols + nx] = true;
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The tiles of `self` that `done` does not hold.
+    pub fn minus(&self, done: &Tiles) -> Tiles {
+        let mut out = self.clone();
+        for (o, &d) in out.on.iter_mut().zip(&done.on) {
+            *o &= !d;
+        }
+        out
+    }
+
+    pub fn add(&mut self, other: &Tiles) {
+        for (o, &d) in self.on.iter_mut().zip(&other.on) {
+            *o |= d;
+        }
+    }
+
+    /// The pixel columns `x0..x1` of the runs of tiles in tile row `ty`, cut at the
+    /// canvas's border.
+    pub fn column_runs(&self, ty: usize) -> Vec<(usize, usize)> {
+        let mut runs = Vec::new();
+        let mut tx = 0;
+        while tx < self.cols {
+            if !self.is_on(tx, ty) {
+                tx += 1;
+                continue;
+            }
+            let t0 = tx;
+            while tx < self.cols && self.is_on(tx, ty) {
+                tx += 1;
+            }
+            runs.push((t0 * TILE_PX, (tx * TILE_PX).min(self.width)));
+        }
+        runs
+    }
+
+    /// Pixel rectangles, pairwise disjoint, each holding whole 8-connected groups of
+    /// tiles (the bounding boxes of the groups, those that overlap merged).
+    pub fn regions(&self) -> Vec<Rect> {
+        // Bounding boxes of the groups, in tiles: (x0, y0, x1, y1), exclusive ends.
+        let mut boxes: Vec<(usize, usize, usize, usize)> = Vec::new();
+        let mut seen = vec![false; self.on.len()];
+        let mut stack = Vec::new();
+        for start in 0..self.on.len() {
+            if !self.on[start] || seen[start] {
+                continue;
+            }
+            seen[start] = true;
+            stack.push(start);
+            let (sx, sy) = (start % self.cols, start / self.cols);
+            let mut b = (sx, sy, sx + 1, sy + 1);
+            while let Some(i) = stack.pop() {
+                let (tx, ty) = (i % self.cols, i / self.cols);
+                b = (b.0.min(tx), b.1.min(ty), b.2.max(tx + 1), b.3.max(ty + 1));
+                for ny in ty.saturating_sub(1)..(ty + 2).min(self.rows) {
+                    for nx in tx.saturating_sub(1)..(tx + 2).min(self.cols) {
+                        let j = ny * self.cols + nx;
+                        if self.on[j] && !seen[j] {
+                            seen[j] = true;
+                            stack.push(j);
+                        }
+                    }
+                }
+            }
+            boxes.push(b);
+        }
+        let overlap = |a: &(usize, usize, usize, usize), b: &(usize, usize, usize, usize)| {
+            a.0 < b.2 && b.0 < a.2 && a.1 < b.3 && b.1 < a.3
+        };
+        'merge: loop {
+            for i in 0..boxes.len() {
+                for j in i + 1..boxes.len() {
+                    if overlap(&boxes[i], &boxes[j]) {
+                        let b = boxes.swap_remove(j);
+                        let a = &mut boxes[i];
+                        *a = (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3));
+                        continue 'merge;
+                    }
+                }
+            }
+            break;
+        }
+        boxes
+            .into_iter()
+            .map(|(x0, y0, x1, y1)| {
+                let (px0, py0) = (x0 * TILE_PX, y0 * TILE_PX);
+                let (px1, py1) = (
+                    (x1 * TILE_PX).min(self.width),
+                    (y1 * TILE_PX).min(self.height),
+                );
+                Rect::new(
+                    px0 as i32,
+                    py0 as i32,
+                    (px1 - px0) as i32,
+                    (py1 - py0) as i32,
+                )
+            })
+            .collect()
+    }
+}
+
+/// The intersection of two sorted lists of disjoint ranges `start..end`.
+pub fn intersect_runs(a: &[(usize, usize)], b: &[(usize, usize)]) -> Vec<(usize, usize)> {
+    let (mut i, mut j, mut out) = (0, 0, Vec::new());
+    while i < a.len() && j < b.len() {
+        let (s, e) = (a[i].0.max(b[j].0), a[i].1.min(b[j].1));
+        if s < e {
+            out.push((s, e));
+        }
+        if a[i].1 < b[j].1 {
+            i += 1;
+        } else {
+            j += 1;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tiles_grow_by_their_neighbours_and_group_into_disjoint_regions() {
+        // 100 x 50 px: 7 x 4 tiles, the last column and row cut.
+        let mut t = Tiles::none(100, 50);
+        assert_eq!((t.cols, t.rows), (7, 4));
+        t.mark(0, 0);
+        t.mark(99, 49);
+        t.mark(-1, 3);
+        t.mark(100, 3);
+        assert_eq!(t.count(), 2);
+        let g = t.grown();
+        assert_eq!(g.count(), 8);
+        assert!(g.is_on(1, 1) && g.is_on(5, 2) && !g.is_on(2, 0));
+        assert_eq!(g.column_runs(0), vec![(0, 32)]);
+        assert_eq!(g.column_runs(3), vec![(80, 100)]);
+        let mut r = g.regions();
+        r.sort_by_key(|r| r.x);
+        assert_eq!(r, vec![Rect::new(0, 0, 32, 32), Rect::new(80, 32, 20, 18)]);
+        assert_eq!(
+            Tiles::all(100, 50).regions(),
+            vec![Rect::new(0, 0, 100, 50)]
+        );
+        assert!(Tiles::none(100, 50).regions().is_empty());
+    }
+
+    #[test]
+    fn groups_whose_boxes_overlap_share_one_region() {
+        // An L and a tile inside its bounding box but not touching it.
+        let mut t = Tiles::none(160, 160);
+        for i in 0..6 {
+            t.mark(8, 8 + 16 * i);
+            t.mark(8 + 16 * i, 88);
+        }
+        t.mark(72, 24);
+        let r = t.regions();
+        assert_eq!(r, vec![Rect::new(0, 0, 96, 96)]);
+        let mut done = Tiles::none(160, 160);
+        done.mark(8, 8);
+        let left = t.minus(&done);
+        assert_eq!(left.count(), t.count() - 1);
+        done.add(&left);
+        assert_eq!(done, t);
+    }
+
+    #[test]
+    fn runs_intersect() {
+        assert_eq!(
+            intersect_runs(&[(0, 10), (20, 30)], &[(5, 25), (28, 40)]),
+            vec![(5, 10), (20, 25), (28, 30)]
+        );
+        assert!(intersect_runs(&[(0, 5)], &[(5, 9)]).is_empty());
+    }
+}
