@@ -9,6 +9,7 @@
 use super::background::{
     Background, frame_footprint, lum, mask_cover, median_ratio, warp_into, warp_to_reference_within,
 };
+use super::bitmask::BitMask;
 use super::canvas::Canvas;
 use super::tiles::{TILE_PX, Tiles, intersect_runs};
 use crate::cvmat::{disk, morph};
@@ -123,8 +124,6 @@ pub struct ClassicalDetector {
     /// The columns `x0..x1` a frame is warped into in each band of [`TILE_PX`] rows:
     /// those covering the road and its margin, or all of them without a road mask.
     warp_bands: Vec<Vec<(usize, usize)>>,
-    open_kernel: Mat,
-    close_kernel: Mat,
 }
 
 /// For each background level `b`, the frame levels `lo..=hi` that a channel may take and
@@ -461,12 +460,6 @@ impl ClassicalDetector {
             size,
             road,
             warp_bands,
-            open_kernel: imgproc::get_structuring_element(
-                imgproc::MORPH_RECT,
-                Size::new(3, 3),
-                Point::new(-1, -1),
-            )?,
-            close_kernel: disk(5)?,
         })
     }
 
@@ -1050,24 +1043,27 @@ impl ClassicalDetector {
                 );
             }
         }
-        // 255 in `vehicles_raw`: foreground; in `shadow_raw`: darkened evenly, a shadow
-        // or a dark vehicle.
-        let mut vehicles_raw =
-            Mat::new_size_with_default(self.size, core::CV_8UC1, Scalar::all(0.0))?;
-        let mut shadow_raw =
-            Mat::new_size_with_default(self.size, core::CV_8UC1, Scalar::all(0.0))?;
+        // Set in `vehicles_raw`: foreground; in `shadow_raw`: darkened evenly, a shadow or
+        // a dark vehicle.
+        let height = self.size.height as usize;
+        let mut vehicles_raw = BitMask::new(width, height);
+        let mut shadow_raw = BitMask::new(width, height);
         let cfg = &self.cfg;
         let bg = &self.background;
         let road_colour = &self.road_colour;
         let road_typical = &self.road_typical;
-        let n = v.len();
-        let half = n.div_ceil(2);
-        let (veh_a, veh_b) = vehicles_raw.data_bytes_mut()?.split_at_mut(half);
-        let (shd_a, shd_b) = shadow_raw.data_bytes_mut()?.split_at_mut(half);
+        // Two threads, each on half of the rows.
+        let half_rows = height.div_ceil(2);
+        let stride = vehicles_raw.stride;
+        let (veh_a, veh_b) = vehicles_raw.words.split_at_mut(half_rows * stride);
+        let (shd_a, shd_b) = shadow_raw.words.split_at_mut(half_rows * stride);
         let fg_levels = cfg.fg_levels as f32;
         let unchanged = unchanged_levels(gain, fg_levels);
-        let classify = |p0: usize, vehicle_out: &mut [u8], shadow_out: &mut [u8]| {
-            let n = vehicle_out.len();
+        let classify = |row0: usize, vehicle_out: &mut [u64], shadow_out: &mut [u64]| {
+            let (p0, n) = (row0 * width, vehicle_out.len() / stride * width);
+            let set = |out: &mut [u64], i: usize| {
+                out[(i / width) * stride + (i % width) / 64] |= 1 << (i % width % 64);
+            };
             let (vs, ws, bs) = (
                 &v[p0..p0 + n],
                 &w[p0 * 3..(p0 + n) * 3],
@@ -1135,7 +1131,7 @@ impl ClassicalDetector {
                     if on_road.is_none_or(|rc| {
                         (0..3).all(|c| px[c] as f32 <= cfg.shadow_ratio.1 * rc[c] as f32 * gain)
                     }) {
-                        shadow_out[i] = 255;
+                        set(shadow_out, i);
                     }
                     continue;
                 }
@@ -1143,40 +1139,34 @@ impl ClassicalDetector {
                 if ghost_by(road_colour, 2.0 * far) || ghost_by(road_typical, 3.0 * far) {
                     continue;
                 }
-                vehicle_out[i] = 255;
+                set(vehicle_out, i);
             }
         };
         std::thread::scope(|s| {
             s.spawn(|| classify(0, veh_a, shd_a));
-            classify(half, veh_b, shd_b);
+            classify(half_rows, veh_b, shd_b);
         });
-        let clean = |m: &Mat| -> opencv::Result<Mat> {
-            let opened = morph(m, imgproc::MORPH_OPEN, &self.open_kernel)?;
-            morph(&opened, imgproc::MORPH_CLOSE, &self.close_kernel)
+        // Opened by a 3×3 square (specks go), closed by a 5×5 ellipse (gaps close).
+        let as_mat = |bits: &BitMask| -> opencv::Result<Mat> {
+            let mut m = Mat::new_size_with_default(self.size, core::CV_8UC1, Scalar::all(0.0))?;
+            bits.write_bytes(m.data_bytes_mut()?);
+            Ok(m)
         };
+        let vehicles = as_mat(&vehicles_raw.open3_close5())?;
+        let shadow_like = as_mat(&shadow_raw.open3_close5())?;
         let k2 = cfg.m_per_px * cfg.m_per_px;
-        let mut out = Mat::new_size_with_default(self.size, core::CV_8UC1, Scalar::all(0.0))?;
-        let mut left = Mat::new_size_with_default(self.size, core::CV_8UC1, Scalar::all(0.0))?;
-        // Region by region: each holds whole groups of tiles, with a tile's margin
-        // around what was tested, more than the morphology reaches.
-        for r in tiles.regions() {
-            let vehicles = clean(&Mat::roi(&vehicles_raw, r)?.try_clone()?)?;
-            let shadow_like = clean(&Mat::roi(&shadow_raw, r)?.try_clone()?)?;
-            let dark = dark_vehicles(
-                &vehicles,
-                &shadow_like,
-                (cfg.dark_min_area_m2 / k2) as usize,
-                cfg.dark_max_fg_share,
-            )?;
-            let mut found = Mat::default();
-            core::bitwise_or(&vehicles, &dark, &mut found, &core::no_array())?;
-            let mut rest = Mat::default();
-            core::bitwise_and(&shadow_like, &found, &mut rest, &core::no_array())?;
-            let mut not_found = Mat::default();
-            core::subtract(&shadow_like, &rest, &mut not_found, &core::no_array(), -1)?;
-            found.copy_to(&mut Mat::roi_mut(&mut out, r)?)?;
-            not_found.copy_to(&mut Mat::roi_mut(&mut left, r)?)?;
-        }
+        let dark = dark_vehicles(
+            &vehicles,
+            &shadow_like,
+            (cfg.dark_min_area_m2 / k2) as usize,
+            cfg.dark_max_fg_share,
+        )?;
+        let mut out = Mat::default();
+        core::bitwise_or(&vehicles, &dark, &mut out, &core::no_array())?;
+        let mut rest = Mat::default();
+        core::bitwise_and(&shadow_like, &out, &mut rest, &core::no_array())?;
+        let mut left = Mat::default();
+        core::subtract(&shadow_like, &rest, &mut left, &core::no_array(), -1)?;
         Ok((out, left))
     }
 

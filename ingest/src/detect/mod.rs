@@ -12,6 +12,7 @@
 
 pub mod background;
 pub mod bench;
+pub mod bitmask;
 pub mod canvas;
 pub mod classical;
 pub mod export;

@@ -1,9 +1,6 @@
 //! The tiles of the canvas in which the classical detector works on a frame at full
 //! resolution: those where the frame at half resolution differs from the background,
-//! grown by one tile, and grouped into disjoint regions in which the masks are cleaned
-//! one by one. Everything else of a frame is the background and is never warped.
-
-use opencv::core::Rect;
+//! grown by one tile. Everything else of a frame is the background and is never warped.
 
 /// Canvas pixels per side of a tile (the warp region's bands are this tall too).
 pub const TILE_PX: usize = 16;
@@ -102,70 +99,6 @@ impl Tiles {
         }
         runs
     }
-
-    /// Pixel rectangles, pairwise disjoint, each holding whole 8-connected groups of
-    /// tiles (the bounding boxes of the groups, those that overlap merged).
-    pub fn regions(&self) -> Vec<Rect> {
-        // Bounding boxes of the groups, in tiles: (x0, y0, x1, y1), exclusive ends.
-        let mut boxes: Vec<(usize, usize, usize, usize)> = Vec::new();
-        let mut seen = vec![false; self.on.len()];
-        let mut stack = Vec::new();
-        for start in 0..self.on.len() {
-            if !self.on[start] || seen[start] {
-                continue;
-            }
-            seen[start] = true;
-            stack.push(start);
-            let (sx, sy) = (start % self.cols, start / self.cols);
-            let mut b = (sx, sy, sx + 1, sy + 1);
-            while let Some(i) = stack.pop() {
-                let (tx, ty) = (i % self.cols, i / self.cols);
-                b = (b.0.min(tx), b.1.min(ty), b.2.max(tx + 1), b.3.max(ty + 1));
-                for ny in ty.saturating_sub(1)..(ty + 2).min(self.rows) {
-                    for nx in tx.saturating_sub(1)..(tx + 2).min(self.cols) {
-                        let j = ny * self.cols + nx;
-                        if self.on[j] && !seen[j] {
-                            seen[j] = true;
-                            stack.push(j);
-                        }
-                    }
-                }
-            }
-            boxes.push(b);
-        }
-        let overlap = |a: &(usize, usize, usize, usize), b: &(usize, usize, usize, usize)| {
-            a.0 < b.2 && b.0 < a.2 && a.1 < b.3 && b.1 < a.3
-        };
-        'merge: loop {
-            for i in 0..boxes.len() {
-                for j in i + 1..boxes.len() {
-                    if overlap(&boxes[i], &boxes[j]) {
-                        let b = boxes.swap_remove(j);
-                        let a = &mut boxes[i];
-                        *a = (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3));
-                        continue 'merge;
-                    }
-                }
-            }
-            break;
-        }
-        boxes
-            .into_iter()
-            .map(|(x0, y0, x1, y1)| {
-                let (px0, py0) = (x0 * TILE_PX, y0 * TILE_PX);
-                let (px1, py1) = (
-                    (x1 * TILE_PX).min(self.width),
-                    (y1 * TILE_PX).min(self.height),
-                );
-                Rect::new(
-                    px0 as i32,
-                    py0 as i32,
-                    (px1 - px0) as i32,
-                    (py1 - py0) as i32,
-                )
-            })
-            .collect()
-    }
 }
 
 /// The intersection of two sorted lists of disjoint ranges `start..end`.
@@ -190,7 +123,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn tiles_grow_by_their_neighbours_and_group_into_disjoint_regions() {
+    fn tiles_grow_by_their_neighbours_and_give_their_column_runs() {
         // 100 x 50 px: 7 x 4 tiles, the last column and row cut.
         let mut t = Tiles::none(100, 50);
         assert_eq!((t.cols, t.rows), (7, 4));
@@ -204,33 +137,24 @@ mod tests {
         assert!(g.is_on(1, 1) && g.is_on(5, 2) && !g.is_on(2, 0));
         assert_eq!(g.column_runs(0), vec![(0, 32)]);
         assert_eq!(g.column_runs(3), vec![(80, 100)]);
-        let mut r = g.regions();
-        r.sort_by_key(|r| r.x);
-        assert_eq!(r, vec![Rect::new(0, 0, 32, 32), Rect::new(80, 32, 20, 18)]);
-        assert_eq!(
-            Tiles::all(100, 50).regions(),
-            vec![Rect::new(0, 0, 100, 50)]
-        );
-        assert!(Tiles::none(100, 50).regions().is_empty());
+        assert_eq!(Tiles::all(100, 50).count(), 28);
+        assert_eq!(Tiles::all(100, 50).column_runs(3), vec![(0, 100)]);
     }
 
     #[test]
-    fn groups_whose_boxes_overlap_share_one_region() {
-        // An L and a tile inside its bounding box but not touching it.
+    fn tiles_not_yet_done_are_the_difference() {
         let mut t = Tiles::none(160, 160);
         for i in 0..6 {
             t.mark(8, 8 + 16 * i);
-            t.mark(8 + 16 * i, 88);
         }
-        t.mark(72, 24);
-        let r = t.regions();
-        assert_eq!(r, vec![Rect::new(0, 0, 96, 96)]);
         let mut done = Tiles::none(160, 160);
         done.mark(8, 8);
+        done.mark(100, 100);
         let left = t.minus(&done);
-        assert_eq!(left.count(), t.count() - 1);
+        assert_eq!(left.count(), 5);
+        assert!(!left.is_on(0, 0) && left.is_on(0, 1));
         done.add(&left);
-        assert_eq!(done, t);
+        assert_eq!(done.count(), 7);
     }
 
     #[test]
