@@ -82,6 +82,9 @@ impl BitMask {
     /// or OR (dilation) over the pixels within `r` along the row, 0 beyond its ends.
     fn horizontal(&self, r: usize, erode: bool) -> BitMask {
         let mut out = self.clone();
+        if r == 0 {
+            return out;
+        }
         let last_mask = match self.width % 64 {
             0 => u64::MAX,
             b => (1u64 << b) - 1,
@@ -95,6 +98,11 @@ impl BitMask {
                     if k + 1 < self.stride { src[k + 1] } else { 0 },
                 );
                 let mut acc = src[k];
+                // Most words are empty, and so are their neighbours.
+                if acc == 0 && (erode || prev | next == 0) {
+                    dst[k] = 0;
+                    continue;
+                }
                 for s in 1..=r as u32 {
                     // Pixel x - s (bit j - s) and x + s (bit j + s).
                     let left = src[k] << s | prev >> (64 - s);

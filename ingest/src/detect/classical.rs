@@ -69,8 +69,8 @@ pub struct ClassicalConfig {
     /// the road (what boxes are completed over beyond their blob lies on the road), m.
     pub warp_margin_m: f64,
     /// Look for the changed parts of a frame at half resolution first (every second
-    /// pixel of every second row) and work at full resolution only in the tiles around
-    /// them ([`super::tiles`]) and where the boxes' refinements look. The masks are the
+    /// pixel of every second row) and work at full resolution only in the tiles within
+    /// 2 px of them ([`super::tiles`]) and where the boxes' refinements look. The masks are the
     /// same as over the whole canvas: a pixel that survives the masks' opening (3×3)
     /// lies in a 3×3 block of changed pixels, and every such block holds a pixel of
     /// the half-resolution grid. `false` works on the whole road in every frame.
@@ -240,7 +240,7 @@ fn slice_pixels(at: Vec2, across: Vec2, half_w: f64) -> impl Iterator<Item = (i6
         })
 }
 
-/// The dark vehicles among the shadow-like blobs (255 in the mask returned): a blob of
+/// The dark vehicles among the shadow-like blobs (the runs of their pixels): a blob of
 /// the union of `vehicles` and `shadow_like` holding at least `min_area_px` shadow-like
 /// pixels and less than `max_fg_share` of vehicle pixels. A shadow touches the vehicle
 /// that casts it, which is most of their union (a car's shadow adds a quarter to its
@@ -251,7 +251,7 @@ fn dark_vehicles(
     shadow_like: &Mat,
     min_area_px: usize,
     max_fg_share: f64,
-) -> opencv::Result<Mat> {
+) -> opencv::Result<Vec<Run>> {
     let (fg, dark) = (vehicles.data_bytes()?, shadow_like.data_bytes()?);
     let width = vehicles.cols() as usize;
     // The union is sparse: labelled by runs, not pixel by pixel.
@@ -262,15 +262,15 @@ fn dark_vehicles(
         n_fg[root] += row.iter().filter(|&&x| x != 0).count();
         n_all[root] += row.len();
     }
-    let mut mask = Mat::new_size_with_default(vehicles.size()?, core::CV_8UC1, Scalar::all(0.0))?;
-    let m = mask.data_bytes_mut()?;
-    for (r, &root) in runs.iter().zip(&roots) {
-        let n_dark = n_all[root] - n_fg[root];
-        if n_dark >= min_area_px && (n_fg[root] as f64) < max_fg_share * n_all[root] as f64 {
-            m[r.y * width + r.x0..r.y * width + r.x1].fill(255);
-        }
-    }
-    Ok(mask)
+    Ok(runs
+        .iter()
+        .zip(&roots)
+        .filter(|&(_, &root)| {
+            let n_dark = n_all[root] - n_fg[root];
+            n_dark >= min_area_px && (n_fg[root] as f64) < max_fg_share * n_all[root] as f64
+        })
+        .map(|(r, _)| *r)
+        .collect())
 }
 
 /// A run of set pixels in one row of a mask: columns `x0..x1`.
@@ -477,7 +477,7 @@ impl ClassicalDetector {
         let v = valid.data_bytes()?;
         let (tiles, coarse_gain) = if self.cfg.coarse_search {
             let (tiles, gain) = self.changed_tiles(frame_bgr, &canvas_from_frame, v)?;
-            (tiles.grown(), Some(gain))
+            (tiles, Some(gain))
         } else {
             (Tiles::all(width, height), None)
         };
@@ -557,10 +557,12 @@ impl ClassicalDetector {
         Ok(found)
     }
 
-    /// The tiles in which the frame, warped at half resolution (every second pixel of
-    /// every second row of the canvas), differs from the background on the road as the
-    /// foreground test has it (any channel beyond `fg_levels` of the background times
-    /// the gain), and that gain, measured on the same grid.
+    /// The tiles within 2 px of a pixel where the frame, warped at half resolution
+    /// (every second pixel of every second row of the canvas), differs from the
+    /// background on the road as the foreground test has it (any channel beyond
+    /// `fg_levels` of the background times the gain), and that gain, measured on the
+    /// same grid. A pixel left after the masks' opening lies in a 3×3 block of changed
+    /// pixels, which holds such a grid pixel: the block lies in these tiles.
     fn changed_tiles(
         &self,
         frame_bgr: &Mat,
@@ -614,7 +616,14 @@ impl ClassicalDetector {
                         let (lo, hi) = unchanged[bp[k] as usize];
                         (lo..=hi).contains(&px[k])
                     }) {
-                        tiles.mark(x as i64, y as i64);
+                        // The 5×5 square around it (what the opening reaches): the
+                        // tiles of its corners, within the canvas.
+                        for (dx, dy) in [(-2, -2), (2, -2), (-2, 2), (2, 2)] {
+                            tiles.mark(
+                                (x as i64 + dx).clamp(0, width as i64 - 1),
+                                (y as i64 + dy).clamp(0, height as i64 - 1),
+                            );
+                        }
                     }
                 }
             }
@@ -1148,12 +1157,14 @@ impl ClassicalDetector {
         });
         // Opened by a 3×3 square (specks go), closed by a 5×5 ellipse (gaps close).
         let as_mat = |bits: &BitMask| -> opencv::Result<Mat> {
-            let mut m = Mat::new_size_with_default(self.size, core::CV_8UC1, Scalar::all(0.0))?;
+            // SAFETY: every byte is written by `write_bytes` before it is read.
+            let mut m = unsafe { Mat::new_size(self.size, core::CV_8UC1)? };
             bits.write_bytes(m.data_bytes_mut()?);
             Ok(m)
         };
-        let vehicles = as_mat(&vehicles_raw.open3_close5())?;
-        let shadow_like = as_mat(&shadow_raw.open3_close5())?;
+        let (vehicles_bits, shadow_bits) = (vehicles_raw.open3_close5(), shadow_raw.open3_close5());
+        let mut vehicles = as_mat(&vehicles_bits)?;
+        let shadow_like = as_mat(&shadow_bits)?;
         let k2 = cfg.m_per_px * cfg.m_per_px;
         let dark = dark_vehicles(
             &vehicles,
@@ -1161,13 +1172,15 @@ impl ClassicalDetector {
             (cfg.dark_min_area_m2 / k2) as usize,
             cfg.dark_max_fg_share,
         )?;
-        let mut out = Mat::default();
-        core::bitwise_or(&vehicles, &dark, &mut out, &core::no_array())?;
-        let mut rest = Mat::default();
-        core::bitwise_and(&shadow_like, &out, &mut rest, &core::no_array())?;
-        let mut left = Mat::default();
-        core::subtract(&shadow_like, &rest, &mut left, &core::no_array(), -1)?;
-        Ok((out, left))
+        // The vehicles with the dark ones; what is darkened evenly and is neither.
+        let mut left = as_mat(&shadow_bits.and_not(&vehicles_bits))?;
+        let (out_px, left_px) = (vehicles.data_bytes_mut()?, left.data_bytes_mut()?);
+        for r in dark {
+            let run = r.y * width + r.x0..r.y * width + r.x1;
+            out_px[run.clone()].fill(255);
+            left_px[run].fill(0);
+        }
+        Ok((vehicles, left))
     }
 
     /// Oriented boxes of the blobs of a foreground mask, in the mask's (canvas) pixels.

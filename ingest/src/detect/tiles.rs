@@ -1,6 +1,7 @@
 //! The tiles of the canvas in which the classical detector works on a frame at full
-//! resolution: those where the frame at half resolution differs from the background,
-//! grown by one tile. Everything else of a frame is the background and is never warped.
+//! resolution: those within 2 px of where the frame at half resolution differs from the
+//! background, and those its boxes' refinements read. Everything else of a frame is the
+//! background and is never warped.
 
 /// Canvas pixels per side of a tile (the warp region's bands are this tall too).
 pub const TILE_PX: usize = 16;
@@ -49,21 +50,6 @@ impl Tiles {
         if x >= 0 && y >= 0 && (x as usize) < self.width && (y as usize) < self.height {
             self.on[(y as usize / TILE_PX) * self.cols + x as usize / TILE_PX] = true;
         }
-    }
-
-    /// These tiles and their eight neighbours.
-    pub fn grown(&self) -> Tiles {
-        let mut out = Tiles::none(self.width, self.height);
-        for ty in 0..self.rows {
-            for tx in (0..self.cols).filter(|&tx| self.is_on(tx, ty)) {
-                for ny in ty.saturating_sub(1)..(ty + 2).min(self.rows) {
-                    for nx in tx.saturating_sub(1)..(tx + 2).min(self.cols) {
-                        out.on[ny * self.cols + nx] = true;
-                    }
-                }
-            }
-        }
-        out
     }
 
     /// The tiles of `self` that `done` does not hold.
@@ -123,7 +109,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn tiles_grow_by_their_neighbours_and_give_their_column_runs() {
+    fn tiles_hold_the_pixels_marked_and_give_their_column_runs() {
         // 100 x 50 px: 7 x 4 tiles, the last column and row cut.
         let mut t = Tiles::none(100, 50);
         assert_eq!((t.cols, t.rows), (7, 4));
@@ -132,11 +118,11 @@ mod tests {
         t.mark(-1, 3);
         t.mark(100, 3);
         assert_eq!(t.count(), 2);
-        let g = t.grown();
-        assert_eq!(g.count(), 8);
-        assert!(g.is_on(1, 1) && g.is_on(5, 2) && !g.is_on(2, 0));
-        assert_eq!(g.column_runs(0), vec![(0, 32)]);
-        assert_eq!(g.column_runs(3), vec![(80, 100)]);
+        t.mark(20, 40);
+        assert!(t.is_on(0, 0) && t.is_on(6, 3) && t.is_on(1, 2) && !t.is_on(1, 1));
+        assert_eq!(t.column_runs(0), vec![(0, 16)]);
+        assert_eq!(t.column_runs(2), vec![(16, 32)]);
+        assert_eq!(t.column_runs(3), vec![(96, 100)]);
         assert_eq!(Tiles::all(100, 50).count(), 28);
         assert_eq!(Tiles::all(100, 50).column_runs(3), vec![(0, 100)]);
     }
