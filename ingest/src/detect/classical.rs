@@ -124,6 +124,9 @@ pub struct ClassicalDetector {
     /// The columns `x0..x1` a frame is warped into in each band of [`TILE_PX`] rows:
     /// those covering the road and its margin, or all of them without a road mask.
     warp_bands: Vec<Vec<(usize, usize)>>,
+    /// The warp region at half resolution (coarse pixel `(i, j)` is canvas pixel
+    /// `(2i, 2j)`).
+    coarse_region: Vec<core::Rect>,
 }
 
 /// For each background level `b`, the frame levels `lo..=hi` that a channel may take and
@@ -448,7 +451,7 @@ impl ClassicalDetector {
             }
             road_rows.push(road_runs.len());
         }
-        Ok(ClassicalDetector {
+        let mut detector = ClassicalDetector {
             road_runs,
             road_rows,
             cfg,
@@ -460,7 +463,22 @@ impl ClassicalDetector {
             size,
             road,
             warp_bands,
-        })
+            coarse_region: Vec::new(),
+        };
+        detector.coarse_region = detector
+            .warp_rects(&Tiles::all(width, height))
+            .iter()
+            .map(|r| {
+                let (x0, y0) = (r.x / 2, r.y / 2);
+                core::Rect::new(
+                    x0,
+                    y0,
+                    (r.x + r.width + 1) / 2 - x0,
+                    (r.y + r.height + 1) / 2 - y0,
+                )
+            })
+            .collect();
+        Ok(detector)
     }
 
     /// The vehicles of one frame (BGR, its own pixels) registered by `ref_from_frame`,
@@ -574,24 +592,11 @@ impl ClassicalDetector {
         let half = Homography::from_row_major([0.5, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0])
             .compose(canvas_from_frame);
         // Coarse pixel (i, j) is canvas pixel (2i, 2j).
-        let region: Vec<core::Rect> = self
-            .warp_rects(&Tiles::all(width, height))
-            .iter()
-            .map(|r| {
-                let (x0, y0) = (r.x / 2, r.y / 2);
-                core::Rect::new(
-                    x0,
-                    y0,
-                    (r.x + r.width + 1) / 2 - x0,
-                    (r.y + r.height + 1) / 2 - y0,
-                )
-            })
-            .collect();
         let coarse = warp_to_reference_within(
             frame_bgr,
             &half,
             Size::new(cw as i32, ch as i32),
-            Some(&region),
+            Some(&self.coarse_region),
         )?;
         let c = coarse.data_bytes()?;
         let at = |p: usize| {
@@ -1033,6 +1038,7 @@ impl ClassicalDetector {
         let width = self.size.width as usize;
         // The road's runs within the tiles, row by row.
         let mut tested = Vec::new();
+        let mut road = Vec::new();
         for ty in 0..tiles.rows {
             let columns = tiles.column_runs(ty);
             if columns.is_empty() {
@@ -1040,11 +1046,12 @@ impl ClassicalDetector {
             }
             let rows = ty * TILE_PX..((ty + 1) * TILE_PX).min(self.size.height as usize);
             for y in rows {
-                let road: Vec<(usize, usize)> = self.road_runs
-                    [self.road_rows[y]..self.road_rows[y + 1]]
-                    .iter()
-                    .map(|&(s, e)| (s - y * width, e - y * width))
-                    .collect();
+                road.clear();
+                road.extend(
+                    self.road_runs[self.road_rows[y]..self.road_rows[y + 1]]
+                        .iter()
+                        .map(|&(s, e)| (s - y * width, e - y * width)),
+                );
                 tested.extend(
                     intersect_runs(&road, &columns)
                         .into_iter()
