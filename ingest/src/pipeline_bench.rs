@@ -20,6 +20,9 @@ pub struct PipelineReport {
     pub ratio: f64,
     /// Stage name and share of the pipeline's wall time.
     pub stage_shares: Vec<(String, f64)>,
+    /// Cores kept busy (process CPU time over wall time): decoding alone, then the
+    /// pipeline's stages that decode. Two cores make 2.0.
+    pub stage_cores: Vec<(String, f64)>,
     /// Peak resident set size of the process, MiB (VmHWM).
     pub peak_rss_mib: f64,
 }
@@ -41,7 +44,9 @@ pub fn run(
 ) -> Result<PipelineReport> {
     let truth = urbanflow::truth::Truth::read(truth_dir)?;
     let video = TruthPaths::new(truth_dir).video();
+    let (t, c) = (Instant::now(), crate::video::process_cpu_s());
     let decode = crate::stabilize::bench::decode_fps(&video)?;
+    let decode_cores = (crate::video::process_cpu_s() - c) / t.elapsed().as_secs_f64();
     let site = truth_dir.join("site.json");
     let tmp = std::env::temp_dir().join(format!("urbanflow-bench-{}", std::process::id()));
     let opts = RunOptions {
@@ -68,6 +73,9 @@ pub fn run(
         pipeline_fps: pipeline,
         ratio: pipeline / decode,
         stage_shares: shares,
+        stage_cores: std::iter::once(("decode_only".to_string(), decode_cores))
+            .chain(p.cores.iter().map(|(k, v)| (k.to_string(), *v)))
+            .collect(),
         peak_rss_mib: peak_rss_mib().unwrap_or(f64::NAN),
     })
 }
@@ -80,6 +88,10 @@ pub fn format_table(r: &PipelineReport) -> String {
     s.push_str(&format!("{:<16} {:>7}\n", "stage", "share"));
     for (k, v) in &r.stage_shares {
         s.push_str(&format!("{:<16} {:>6.1}%\n", k, 100.0 * v));
+    }
+    s.push_str(&format!("{:<16} {:>7}\n", "stage", "cores"));
+    for (k, v) in &r.stage_cores {
+        s.push_str(&format!("{:<16} {:>7.2}\n", k, v));
     }
     s.push_str(&format!("peak RSS {:.0} MiB\n", r.peak_rss_mib));
     s

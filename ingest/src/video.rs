@@ -42,6 +42,18 @@ pub struct VideoInfo {
     pub frame_count: u64,
 }
 
+/// CPU time this process has used so far (user + system, all threads), s; 0 where the
+/// system does not say.
+pub fn process_cpu_s() -> f64 {
+    // SAFETY: getrusage only writes the struct it is given.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return 0.0;
+    }
+    let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    s(u.ru_utime) + s(u.ru_stime)
+}
+
 /// A video opened for sequential decoding.
 pub struct FrameSource {
     path: PathBuf,
@@ -136,5 +148,20 @@ impl FrameSource {
             });
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_process_cpu_time_grows_with_work() {
+        let a = super::process_cpu_s();
+        let t = std::time::Instant::now();
+        let mut x = 0u64;
+        while t.elapsed().as_millis() < 60 {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+        let b = super::process_cpu_s();
+        assert!(a > 0.0 && b - a >= 0.03, "{a} -> {b}");
     }
 }

@@ -78,6 +78,8 @@ pub struct Processed {
     /// The staged files (a hidden folder under the data directory).
     pub staging: PathBuf,
     pub timings: Vec<(&'static str, f64)>,
+    /// Cores kept busy (process CPU time over wall time) in the stages that decode.
+    pub cores: Vec<(&'static str, f64)>,
     pub site_notes: Vec<String>,
 }
 
@@ -209,6 +211,15 @@ pub fn process(
             ("track_and_label", t_label),
             ("stage_files", t2.elapsed().as_secs_f64()),
         ],
+        cores: {
+            let t = &run.times;
+            let per = |cpu: f64, wall: f64| if wall > 0.0 { cpu / wall } else { 0.0 };
+            vec![
+                ("stabilize", per(t.stabilize_cpu_s, t.stabilize_s)),
+                ("background", per(t.background_cpu_s, t.background_s)),
+                ("detect", per(t.detect_cpu_s, t.detect_s)),
+            ]
+        },
         site_notes: site.notes.clone(),
     })
 }

@@ -543,26 +543,31 @@ fn differs(a: &[u8], b: &[u8], levels: u8) -> bool {
 /// Scales each sample so that its typical ratio to the samples' median is 1 (the
 /// drone's exposure drifts), from a sparse grid of pixels (canvas indices).
 fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
-    let mut column = Vec::with_capacity(samples.len());
-    let reference: Vec<f32> = grid
-        .iter()
-        .map(|&p| {
-            column.clear();
-            column.extend(
-                samples
-                    .iter()
-                    .map(|s| &s[p * 3..p * 3 + 3])
-                    .filter(|q| is_valid(q))
-                    .map(lum),
-            );
-            if column.is_empty() {
-                return 0.0;
-            }
-            let m = column.len() / 2;
-            *column.select_nth_unstable_by(m, f32::total_cmp).1
+    let reference: Vec<f32> = {
+        let samples = &*samples;
+        in_two_halves(grid.len(), |range| {
+            let mut column = Vec::with_capacity(samples.len());
+            grid[range]
+                .iter()
+                .map(|&p| {
+                    column.clear();
+                    column.extend(
+                        samples
+                            .iter()
+                            .map(|s| &s[p * 3..p * 3 + 3])
+                            .filter(|q| is_valid(q))
+                            .map(lum),
+                    );
+                    if column.is_empty() {
+                        return 0.0;
+                    }
+                    let m = column.len() / 2;
+                    *column.select_nth_unstable_by(m, f32::total_cmp).1
+                })
+                .collect()
         })
-        .collect();
-    for s in samples.iter_mut() {
+    };
+    let normalise = |s: &mut Vec<u8>| {
         let mut ratios: Vec<f32> = grid
             .iter()
             .zip(&reference)
@@ -573,10 +578,10 @@ fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
             .filter(|r| *r > 0.0)
             .collect();
         let Some(gain) = median_ratio(&mut ratios) else {
-            continue;
+            return;
         };
         if (gain - 1.0).abs() < 0.005 {
-            continue;
+            return;
         }
         let lut: Vec<u8> = (0..256)
             .map(|v| ((v as f32 / gain).round().clamp(1.0, 255.0)) as u8)
@@ -588,7 +593,26 @@ fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
                 }
             }
         }
-    }
+    };
+    // Each sample's gain on its own: half of them on a second thread.
+    let (a, b) = samples.split_at_mut(samples.len() / 2);
+    std::thread::scope(|sc| {
+        sc.spawn(|| a.iter_mut().for_each(normalise));
+        b.iter_mut().for_each(normalise);
+    });
+}
+
+/// `f` over `0..n` cut in two halves, the first on a second thread, the results joined
+/// in order: what `f(0..n)` gives, on both cores.
+fn in_two_halves<T: Send>(n: usize, f: impl Fn(std::ops::Range<usize>) -> Vec<T> + Sync) -> Vec<T> {
+    let half = n / 2;
+    let (mut first, second) = std::thread::scope(|sc| {
+        let first = sc.spawn(|| f(0..half));
+        let second = f(half..n);
+        (first.join().expect("a worker thread panicked"), second)
+    });
+    first.extend(second);
+    first
 }
 
 /// The median of exposure ratios taken on a sparse grid; `None` with too few of them.
@@ -1207,26 +1231,28 @@ fn local_median(
     min_px: usize,
 ) -> CellColours {
     let (cw, ch) = (w.div_ceil(CELL), h.div_ceil(CELL));
-    let mut cells: Vec<Option<[u8; 3]>> = vec![None; cw * ch];
-    let mut chan: Vec<u8> = Vec::with_capacity(CELL * CELL);
-    let mut vals: Vec<[u8; 3]> = Vec::with_capacity(CELL * CELL);
-    for cy in 0..ch {
-        for cx in 0..cw {
-            vals.clear();
-            for y in cy * CELL..((cy + 1) * CELL).min(h) {
-                for x in cx * CELL..((cx + 1) * CELL).min(w) {
-                    let p = y * w + x;
-                    let px = &image[p * 3..p * 3 + 3];
-                    if excluded[p] == 0 && is_valid(px) {
-                        vals.push([px[0], px[1], px[2]]);
+    // Rows of cells in two halves, one per core.
+    let cells: Vec<Option<[u8; 3]>> = in_two_halves(ch, |rows| {
+        let mut cells = Vec::with_capacity(rows.len() * cw);
+        let mut chan: Vec<u8> = Vec::with_capacity(CELL * CELL);
+        let mut vals: Vec<[u8; 3]> = Vec::with_capacity(CELL * CELL);
+        for cy in rows {
+            for cx in 0..cw {
+                vals.clear();
+                for y in cy * CELL..((cy + 1) * CELL).min(h) {
+                    for x in cx * CELL..((cx + 1) * CELL).min(w) {
+                        let p = y * w + x;
+                        let px = &image[p * 3..p * 3 + 3];
+                        if excluded[p] == 0 && is_valid(px) {
+                            vals.push([px[0], px[1], px[2]]);
+                        }
                     }
                 }
-            }
-            if vals.len() >= min_px {
-                cells[cy * cw + cx] = Some(channel_median(&vals, &mut chan));
+                cells.push((vals.len() >= min_px).then(|| channel_median(&vals, &mut chan)));
             }
         }
-    }
+        cells
+    });
     spread_cells(&cells, w, h, window, 1)
 }
 
@@ -1256,46 +1282,48 @@ fn local_road_mode(
     const BIN: usize = 12;
     const BINS: usize = 3 * 256 / BIN;
     let (cw, ch) = (w.div_ceil(CELL), h.div_ceil(CELL));
-    let mut cells: Vec<Option<[u8; 3]>> = vec![None; cw * ch];
-    let mut hist = [0usize; BINS];
-    let mut chan: Vec<u8> = Vec::new();
-    let mut vals: Vec<[u8; 3]> = Vec::new();
-    for cy in 0..ch {
-        for cx in 0..cw {
-            let pixels = || {
-                (cy * CELL..((cy + 1) * CELL).min(h))
-                    .flat_map(move |y| {
-                        (cx * CELL..((cx + 1) * CELL).min(w)).map(move |x| y * w + x)
-                    })
-                    .filter(|&p| excluded[p] == 0)
-            };
-            hist.fill(0);
-            for p in pixels() {
-                for s in samples {
-                    let px = &s[p * 3..p * 3 + 3];
-                    if is_valid(px) {
-                        hist[lum(px) as usize / BIN] += 1;
+    // Rows of cells in two halves, one per core.
+    let cells: Vec<Option<[u8; 3]>> = in_two_halves(ch, |rows| {
+        let mut cells = Vec::with_capacity(rows.len() * cw);
+        let mut hist = [0usize; BINS];
+        let mut chan: Vec<u8> = Vec::new();
+        let mut vals: Vec<[u8; 3]> = Vec::new();
+        for cy in rows {
+            for cx in 0..cw {
+                let pixels = || {
+                    (cy * CELL..((cy + 1) * CELL).min(h))
+                        .flat_map(move |y| {
+                            (cx * CELL..((cx + 1) * CELL).min(w)).map(move |x| y * w + x)
+                        })
+                        .filter(|&p| excluded[p] == 0)
+                };
+                hist.fill(0);
+                for p in pixels() {
+                    for s in samples {
+                        let px = &s[p * 3..p * 3 + 3];
+                        if is_valid(px) {
+                            hist[lum(px) as usize / BIN] += 1;
+                        }
                     }
                 }
-            }
-            // The peak of the histogram summed over three neighbouring bins.
-            let peak = (1..BINS - 1)
-                .max_by_key(|&b| hist[b - 1] + hist[b] + hist[b + 1])
-                .unwrap_or(1);
-            vals.clear();
-            for p in pixels() {
-                for s in samples {
-                    let px = &s[p * 3..p * 3 + 3];
-                    if is_valid(px) && (lum(px) as usize / BIN).abs_diff(peak) <= 1 {
-                        vals.push([px[0], px[1], px[2]]);
+                // The peak of the histogram summed over three neighbouring bins.
+                let peak = (1..BINS - 1)
+                    .max_by_key(|&b| hist[b - 1] + hist[b] + hist[b + 1])
+                    .unwrap_or(1);
+                vals.clear();
+                for p in pixels() {
+                    for s in samples {
+                        let px = &s[p * 3..p * 3 + 3];
+                        if is_valid(px) && (lum(px) as usize / BIN).abs_diff(peak) <= 1 {
+                            vals.push([px[0], px[1], px[2]]);
+                        }
                     }
                 }
-            }
-            if vals.len() >= min_px {
-                cells[cy * cw + cx] = Some(channel_median(&vals, &mut chan));
+                cells.push((vals.len() >= min_px).then(|| channel_median(&vals, &mut chan)));
             }
         }
-    }
+        cells
+    });
     spread_cells(&cells, w, h, window, MODE_MIN_CELLS)
 }
 
@@ -1484,6 +1512,14 @@ mod tests {
             0.995, -0.03, 17.3, 0.028, 1.002, 9.6, 2e-5, -1e-5, 1.0,
         ));
         (frame, h, Size::new(200, 120))
+    }
+
+    #[test]
+    fn in_two_halves_gives_what_one_pass_gives_in_order() {
+        let f = |r: std::ops::Range<usize>| r.map(|i| i * i).collect::<Vec<_>>();
+        for n in [0, 1, 2, 7, 100] {
+            assert_eq!(in_two_halves(n, f), f(0..n), "n = {n}");
+        }
     }
 
     #[test]

@@ -102,6 +102,11 @@ pub struct StageTimes {
     pub background_s: f64,
     /// Decoding again and detecting in every aligned frame.
     pub detect_s: f64,
+    /// CPU time of the process (user + system, every thread) in each of the three, s:
+    /// divided by the wall time, how many cores the stage kept busy.
+    pub stabilize_cpu_s: f64,
+    pub background_cpu_s: f64,
+    pub detect_cpu_s: f64,
 }
 
 impl StageTimes {
@@ -195,6 +200,7 @@ pub fn detect_video(
     progress: Progress,
 ) -> Result<VideoDetections> {
     let t0 = Instant::now();
+    let c0 = crate::video::process_cpu_s();
     let info = FrameSource::open(video)?.info;
     // A bad model file fails before the long passes.
     let mut model = match &opts.detector {
@@ -221,6 +227,7 @@ pub fn detect_video(
         |done, total| progress("stabilize", done, total),
     )?;
     let t1 = Instant::now();
+    let c1 = crate::video::process_cpu_s();
     // The canvas covers every aligned frame: a drifting drone shows ground beyond the
     // reference frame's border.
     let ref_from_frames: Vec<urbanflow::geometry::Homography> = stabilization
@@ -247,6 +254,7 @@ pub fn detect_video(
         None => road::from_motion(&background, opts.classical.m_per_px)?,
     };
     let t2 = Instant::now();
+    let c2 = crate::video::process_cpu_s();
     tracing::info!(
         samples = background.n_samples,
         restored_px = background.pixels_restored,
@@ -360,6 +368,7 @@ pub fn detect_video(
         .join()
         .map_err(|_| anyhow::anyhow!("the decoder thread panicked"))??;
     let t3 = Instant::now();
+    let c3 = crate::video::process_cpu_s();
     Ok(VideoDetections {
         detections,
         stabilization,
@@ -370,6 +379,9 @@ pub fn detect_video(
             stabilize_s: (t1 - t0).as_secs_f64(),
             background_s: (t2 - t1).as_secs_f64(),
             detect_s: (t3 - t2).as_secs_f64(),
+            stabilize_cpu_s: c1 - c0,
+            background_cpu_s: c2 - c1,
+            detect_cpu_s: c3 - c2,
         },
     })
 }
