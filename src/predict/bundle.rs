@@ -44,6 +44,14 @@ pub struct ModelMetadata {
     pub losses: Vec<Vec<f32>>,
     /// The held-out figures at training time (the report of `evaluate-prediction`).
     pub metrics: serde_json::Value,
+    /// The intention network's [`IntentModel::direction_shrink`] (1 in files from
+    /// before it was chosen).
+    #[serde(default = "all_kept")]
+    pub direction_shrink: f32,
+}
+
+fn all_kept() -> f32 {
+    1.0
 }
 
 /// The sample configuration, as recorded.
@@ -128,6 +136,7 @@ pub fn to_bytes(models: &Models, meta: &mut ModelMetadata) -> Result<Vec<u8>, Bu
     }
     meta.features = feature_names();
     meta.normalisation = models.intent.norm.clone();
+    meta.direction_shrink = models.intent.direction_shrink;
     meta.networks = std::iter::once("intention".to_string())
         .chain(models.trajectory.iter().map(|t| variant_key(t.variant)))
         .collect();
@@ -200,6 +209,7 @@ pub fn from_bytes(bytes: &[u8], what: &str) -> Result<Bundle, BundleError> {
         take(&mut rest)?,
         meta.normalisation.clone(),
         meta.train.intent,
+        meta.direction_shrink,
     )
     .map_err(|e| bad(&format!("the intention network: {e}")))?;
     let mut trajectory = Vec::new();
@@ -335,6 +345,7 @@ pub(crate) mod tests {
             train_seconds: models.train_seconds,
             losses: Vec::new(),
             metrics: serde_json::json!({}),
+            direction_shrink: models.intent.direction_shrink,
         }
     }
 

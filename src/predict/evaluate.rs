@@ -6,7 +6,7 @@ use super::baselines::{ConstantTurnRate, ConstantVelocity, TrajectoryPredictor};
 use super::features::LaneUse;
 use super::intent::{self, IntentModel, IntentTrainConfig, Intention};
 use super::metrics::{HORIZONS_S, TrajectoryErrors, trajectory_errors};
-use super::samples::{Sample, SampleConfig, Split, samples_of, split_of};
+use super::samples::{self, Sample, SampleConfig, Split, samples_of, split_of};
 use super::trajectory::{
     self, IntentionSource, LstmPredictor, TrajectoryModel, TrajectoryTrainConfig, Variant,
 };
@@ -84,6 +84,9 @@ pub struct PredictionReport {
 pub struct IntentionReport {
     pub intention_epochs: usize,
     pub intention_final_loss: f32,
+    /// The share of the network's corrections to the lane prior kept (chosen on
+    /// training recordings held out of a first training; 0: the lane prior itself).
+    pub direction_shrink: f32,
     /// Over every held-out sample with a GS, TL or TR target.
     pub direction_accuracy: f64,
     /// Targets within 5 m before their stop line.
@@ -227,7 +230,7 @@ pub fn train_models(train: &[&Sample], cfg: &TrainConfig, horizon_len: usize) ->
         // with more inputs on the other.
         let first = scope.spawn(|| {
             let t = std::time::Instant::now();
-            let intent = intent::train(train, &cfg.intent);
+            let intent = intent::train_shrunk(train, &cfg.intent);
             timed("intention", t);
             let t = std::time::Instant::now();
             let plain = trajectory::train(train, Variant::Plain, horizon_len, &cfg.trajectory);
@@ -258,7 +261,7 @@ pub fn train_models(train: &[&Sample], cfg: &TrainConfig, horizon_len: usize) ->
 /// The intention network alone, for studying it (no trajectory networks).
 pub fn train_intention(train: &[&Sample], cfg: &TrainConfig) -> Models {
     let t0 = std::time::Instant::now();
-    let intent = intent::train(train, &cfg.intent);
+    let intent = intent::train_shrunk(train, &cfg.intent);
     Models {
         intent,
         trajectory: Vec::new(),
@@ -319,31 +322,22 @@ pub fn intention_report(sets: &SampleSets, model: &IntentModel) -> IntentionRepo
             .filter(|&i| within(owned[i], lo, hi))
             .collect()
     };
-    let first_per_vehicle = |band: &[usize]| -> Vec<usize> {
-        let mut first = std::collections::BTreeMap::<(RecordingId, i64), usize>::new();
-        for &i in band {
-            let s = owned[i];
-            let e = first.entry((s.recording, s.target.0)).or_insert(i);
-            if s.t0_frame < owned[*e].t0_frame {
-                *e = i;
-            }
-        }
-        first.into_values().collect()
-    };
+    let first_per_vehicle =
+        |lo: f64, hi: f64| samples::first_per_target(&owned, |s| within(s, lo, hi));
     let direction_hit = |i: &usize| got[*i].most_likely() == owned[*i].direction;
     let prior_hit = |i: &usize| prior(owned[*i]) == owned[*i].direction;
     let yield_hit = |i: &usize| (got[*i].first > 0.5) == owned[*i].target_first;
     let opt = |x: f64| (!x.is_nan()).then_some(x);
     let all: Vec<usize> = (0..owned.len()).collect();
     let entry = in_band(0.0, 5.0);
-    let entry_vehicles = first_per_vehicle(&entry);
+    let entry_vehicles = first_per_vehicle(0.0, 5.0);
     let thirty = in_band(25.0, 35.0);
-    let thirty_vehicles = first_per_vehicle(&thirty);
+    let thirty_vehicles = first_per_vehicle(25.0, 35.0);
     let by_distance = (0..6)
         .map(|k| {
             let (lo, hi) = (10.0 * k as f64, 10.0 * (k + 1) as f64);
             let band = in_band(lo, hi);
-            let vehicles = first_per_vehicle(&band);
+            let vehicles = first_per_vehicle(lo, hi);
             DistanceBin {
                 from_m: lo,
                 to_m: hi,
@@ -392,6 +386,7 @@ pub fn intention_report(sets: &SampleSets, model: &IntentModel) -> IntentionRepo
     IntentionReport {
         intention_epochs: model.config.epochs,
         intention_final_loss: model.losses.last().copied().unwrap_or(f32::NAN),
+        direction_shrink: model.direction_shrink,
         direction_accuracy: share(all.iter().map(direction_hit)),
         direction_accuracy_at_entry: opt(share(entry_vehicles.iter().map(direction_hit))),
         vehicles_at_entry: entry_vehicles.len(),
@@ -518,11 +513,13 @@ pub fn format_table(r: &PredictionReport) -> String {
         let pct = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{:.3}", v));
         let _ = writeln!(
             out,
-            "\nintention LSTM ({} epochs, final loss {:.3}): direction accuracy {:.3} over every \
-             sample; per vehicle at the entry {} ({} vehicles; {} per sample), 30 m before it {} \
-             ({} vehicles; {} per sample); yield accuracy {:.3}",
+            "\nintention LSTM ({} epochs, final loss {:.3}, corrections to the lane prior kept \
+             {:.1}): direction accuracy {:.3} over every sample; per vehicle at the entry {} ({} \
+             vehicles; {} per sample), 30 m before it {} ({} vehicles; {} per sample); yield \
+             accuracy {:.3}",
             i.intention_epochs,
             i.intention_final_loss,
+            i.direction_shrink,
             i.direction_accuracy,
             pct(i.direction_accuracy_at_entry),
             i.vehicles_at_entry,

@@ -6,7 +6,7 @@
 
 use super::features::{self, FEATURES, Normalisation};
 pub use super::samples::DIRECTIONS;
-use super::samples::{Sample, thinned};
+use super::samples::{Sample, Split, first_per_target, split_of, thinned};
 use crate::types::Maneuver;
 use burn::backend::{Autodiff, NdArray};
 use burn::module::{AutodiffModule, Module};
@@ -68,6 +68,12 @@ pub struct IntentTrainConfig {
     /// few hundred drivers of a training set.
     #[serde(default)]
     pub weight_decay: f64,
+    /// When 2 or more: the share of the network's corrections to the lane prior that
+    /// is kept ([`IntentModel::direction_shrink`]) is chosen on every `shrink_every`-th
+    /// training recording, held out of a first training; 0 (model files from before):
+    /// all of them kept.
+    #[serde(default)]
+    pub shrink_every: usize,
 }
 
 impl Default for IntentTrainConfig {
@@ -84,6 +90,7 @@ impl Default for IntentTrainConfig {
             weight_decay: 0.01,
             thin_m: 2.0,
             thin_max_skip: 6,
+            shrink_every: 4,
         }
     }
 }
@@ -100,6 +107,10 @@ pub struct IntentModel {
     pub config: IntentTrainConfig,
     /// Mean training loss of each epoch.
     pub losses: Vec<f32>,
+    /// The share of its corrections to the lane prior's log-probabilities that the
+    /// direction keeps, 0 (the lane prior) to 1 (the network as trained): on a few
+    /// hundred drivers the corrections fit the training drivers better than new ones.
+    pub direction_shrink: f32,
 }
 
 /// What the network says of one sample.
@@ -195,7 +206,87 @@ pub fn train(samples: &[&Sample], cfg: &IntentTrainConfig) -> IntentModel {
         norm,
         config: *cfg,
         losses,
+        direction_shrink: 1.0,
     }
+}
+
+/// The candidates for [`IntentModel::direction_shrink`].
+const SHRINK_STEPS: usize = 10;
+
+/// Trains on `samples` as [`train`] does, the share of the direction's corrections kept
+/// chosen first ([`IntentTrainConfig::shrink_every`]): a network trained without every
+/// `shrink_every`-th recording scores each candidate share on those recordings, per
+/// target as the evaluation has it (each target's first sample in each 10 m band up to
+/// 60 m before its stop line); the best share goes to the network trained on all of
+/// them. With fewer than two recordings on either side, every correction is kept.
+pub fn train_shrunk(samples: &[&Sample], cfg: &IntentTrainConfig) -> IntentModel {
+    let mut ids: Vec<_> = samples.iter().map(|s| s.recording).collect();
+    ids.sort();
+    ids.dedup();
+    let held: std::collections::BTreeSet<_> = split_of(&ids, cfg.shrink_every)
+        .into_iter()
+        .filter(|&(_, split)| split == Split::Test)
+        .map(|(id, _)| id)
+        .collect();
+    let (check, fit): (Vec<&Sample>, Vec<&Sample>) =
+        samples.iter().partition(|s| held.contains(&s.recording));
+    let shrink = if cfg.shrink_every < 2 || held.len() < 2 || ids.len() - held.len() < 2 {
+        1.0
+    } else {
+        best_shrink(&train(&fit, cfg), &check)
+    };
+    tracing::info!(
+        shrink,
+        checked_on = held.len(),
+        "share of the direction's corrections kept"
+    );
+    let mut model = train(samples, cfg);
+    model.direction_shrink = shrink;
+    model
+}
+
+/// The share (of `0, 1/SHRINK_STEPS, …, 1`) that scores best on `check`; the smaller on
+/// a tie.
+fn best_shrink(model: &IntentModel, check: &[&Sample]) -> f32 {
+    let check: Vec<&Sample> = check
+        .iter()
+        .copied()
+        .filter(|s| direction_class(s.direction).is_some())
+        .collect();
+    let firsts: Vec<usize> = (0..6)
+        .flat_map(|k| {
+            let (lo, hi) = (10.0 * k as f64, 10.0 * (k + 1) as f64);
+            first_per_target(&check, |s| {
+                s.to_stop_line_m.is_some_and(|d| d >= lo && d < hi)
+            })
+        })
+        .collect();
+    let mut m = IntentModel {
+        net: model.net.clone(),
+        norm: model.norm.clone(),
+        config: model.config,
+        losses: Vec::new(),
+        direction_shrink: 1.0,
+    };
+    let mut best = (0usize, 1.0f32);
+    for step in 0..=SHRINK_STEPS {
+        m.direction_shrink = step as f32 / SHRINK_STEPS as f32;
+        let got = m.predict(&check);
+        let hits = firsts
+            .iter()
+            .filter(|&&i| got[i].most_likely() == check[i].direction)
+            .count();
+        tracing::debug!(
+            shrink = m.direction_shrink,
+            hits,
+            targets = firsts.len(),
+            "direction on the recordings held out for the shrink"
+        );
+        if step == 0 || hits > best.0 {
+            best = (hits, m.direction_shrink);
+        }
+    }
+    best.1
 }
 
 impl IntentModel {
@@ -204,10 +295,15 @@ impl IntentModel {
         let device = Default::default();
         let mut out = Vec::with_capacity(samples.len());
         for chunk in samples.chunks(256) {
-            let (dir, first) = self.net.forward(
-                self.norm.tensor::<Infer>(chunk, &device),
-                self.norm.lane_prior::<Infer>(chunk, &device),
-            );
+            let prior = self.norm.lane_prior::<Infer>(chunk, &device);
+            let (dir, first) = self
+                .net
+                .forward(self.norm.tensor::<Infer>(chunk, &device), prior.clone());
+            let dir = if self.direction_shrink == 1.0 {
+                dir
+            } else {
+                (dir - prior.clone()) * self.direction_shrink + prior
+            };
             let dir: Vec<f32> = softmax(dir, 1).into_data().to_vec().unwrap_or_default();
             let first: Vec<f32> = sigmoid(first).into_data().to_vec().unwrap_or_default();
             for (i, p) in first.iter().enumerate() {
@@ -231,6 +327,7 @@ impl IntentModel {
         bytes: Vec<u8>,
         norm: Normalisation,
         config: IntentTrainConfig,
+        direction_shrink: f32,
     ) -> Result<IntentModel, burn::record::RecorderError> {
         let net = features::with_weights(
             IntentNet::<Infer>::new(config.hidden, &Default::default()),
@@ -241,6 +338,7 @@ impl IntentModel {
             norm,
             config,
             losses: Vec::new(),
+            direction_shrink,
         })
     }
 }
@@ -286,6 +384,74 @@ mod tests {
     }
 
     #[test]
+    fn shrunk_to_nothing_the_direction_is_what_the_lane_says() {
+        let owned = owned();
+        let s: Vec<&Sample> = owned.iter().collect();
+        let mut model = train(&s, &quick());
+        model.direction_shrink = 0.0;
+        let got = model.predict(&s);
+        let prior: Vec<f32> = burn::tensor::activation::softmax(
+            model.norm.lane_prior::<Infer>(&s, &Default::default()),
+            1,
+        )
+        .into_data()
+        .to_vec()
+        .unwrap();
+        for (i, p) in got.iter().enumerate() {
+            for k in 0..3 {
+                assert!((p.direction[k] - prior[3 * i + k]).abs() < 1e-5, "{p:?}");
+            }
+        }
+        // The yield head is not shrunk: it still knows who went first.
+        for (p, x) in got.iter().zip(&s) {
+            assert_eq!(p.first > 0.5, x.target_first, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn the_shrink_is_chosen_where_it_scores_best_and_kept_whole_without_recordings_to_check() {
+        let owned = owned();
+        let s: Vec<&Sample> = owned.iter().collect();
+        let model = train(&s, &quick());
+        // Per target: its first sample in each 10 m band before the stop line.
+        let firsts: Vec<usize> = (0..6)
+            .flat_map(|k| {
+                let (lo, hi) = (10.0 * k as f64, 10.0 * (k + 1) as f64);
+                first_per_target(&s, |x| x.to_stop_line_m.is_some_and(|d| d >= lo && d < hi))
+            })
+            .collect();
+        assert!(!firsts.is_empty());
+        let mut m = IntentModel::from_weights(
+            model.weights().unwrap(),
+            model.norm.clone(),
+            model.config,
+            1.0,
+        )
+        .unwrap();
+        let mut score = |shrink: f32| {
+            m.direction_shrink = shrink;
+            let got = m.predict(&s);
+            firsts
+                .iter()
+                .filter(|&&i| got[i].most_likely() == s[i].direction)
+                .count()
+        };
+        let best = best_shrink(&model, &s);
+        assert!((0.0..=1.0).contains(&best));
+        let at_best = score(best);
+        for step in 0..=SHRINK_STEPS {
+            let shrink = step as f32 / SHRINK_STEPS as f32;
+            let here = score(shrink);
+            assert!(at_best >= here, "{best}: {at_best} < {shrink}: {here}");
+            if shrink < best {
+                assert!(here < at_best, "a smaller share scores as well: {shrink}");
+            }
+        }
+        // One recording: nothing to hold out, every correction kept.
+        assert_eq!(train_shrunk(&s, &quick()).direction_shrink, 1.0);
+    }
+
+    #[test]
     fn the_same_seed_gives_the_same_model() {
         let owned = owned();
         let s: Vec<&Sample> = owned.iter().collect();
@@ -298,9 +464,10 @@ mod tests {
         let b = train(&s, &cfg).predict(&s);
         assert_eq!(a, b);
         // Saved and loaded, the network answers the same.
-        let back = IntentModel::from_weights(model.weights().unwrap(), model.norm.clone(), cfg)
-            .unwrap()
-            .predict(&s);
+        let back =
+            IntentModel::from_weights(model.weights().unwrap(), model.norm.clone(), cfg, 1.0)
+                .unwrap()
+                .predict(&s);
         assert_eq!(a, back);
         let c = train(&s, &IntentTrainConfig { seed: 8, ..cfg }).predict(&s);
         assert_ne!(a, c);

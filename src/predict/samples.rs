@@ -283,6 +283,19 @@ pub fn thinned<'a>(samples: &[&'a Sample], min_move_m: f64, max_skip: usize) -> 
     out
 }
 
+/// The index of each target's first sample (its earliest moment, over all its pairs)
+/// among the `samples` that pass `keep`: accuracy per driver, as Phillips et al. plot it.
+pub fn first_per_target(samples: &[&Sample], keep: impl Fn(&Sample) -> bool) -> Vec<usize> {
+    let mut first = std::collections::BTreeMap::<(RecordingId, i64), usize>::new();
+    for (i, s) in samples.iter().enumerate().filter(|(_, s)| keep(s)) {
+        let e = first.entry((s.recording, s.target.0)).or_insert(i);
+        if s.t0_frame < samples[*e].t0_frame {
+            *e = i;
+        }
+    }
+    first.into_values().collect()
+}
+
 /// Which set a recording belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Split {

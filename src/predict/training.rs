@@ -96,6 +96,7 @@ pub async fn train_and_record(
         train_seconds: models.train_seconds,
         losses: Vec::new(),
         metrics: serde_json::to_value(&report).unwrap_or_default(),
+        direction_shrink: models.intent.direction_shrink,
     };
     let bytes = bundle::to_bytes(&models, &mut meta)?;
     let path = bundle::write(out_dir, &meta.version, &bytes, &meta)?;
