@@ -261,29 +261,22 @@ fn best_shrink(model: &IntentModel, check: &[&Sample]) -> f32 {
             })
         })
         .collect();
-    let mut m = IntentModel {
-        net: model.net.clone(),
-        norm: model.norm.clone(),
-        config: model.config,
-        losses: Vec::new(),
-        direction_shrink: 1.0,
-    };
     let mut best = (0usize, 1.0f32);
     for step in 0..=SHRINK_STEPS {
-        m.direction_shrink = step as f32 / SHRINK_STEPS as f32;
-        let got = m.predict(&check);
+        let shrink = step as f32 / SHRINK_STEPS as f32;
+        let got = model.predict_shrunk(&check, shrink);
         let hits = firsts
             .iter()
             .filter(|&&i| got[i].most_likely() == check[i].direction)
             .count();
         tracing::debug!(
-            shrink = m.direction_shrink,
+            shrink,
             hits,
             targets = firsts.len(),
             "direction on the recordings held out for the shrink"
         );
         if step == 0 || hits > best.0 {
-            best = (hits, m.direction_shrink);
+            best = (hits, shrink);
         }
     }
     best.1
@@ -292,6 +285,11 @@ fn best_shrink(model: &IntentModel, check: &[&Sample]) -> f32 {
 impl IntentModel {
     /// The network's intentions for `samples`, in order.
     pub fn predict(&self, samples: &[&Sample]) -> Vec<Intention> {
+        self.predict_shrunk(samples, self.direction_shrink)
+    }
+
+    /// The intentions with `shrink` of the direction's corrections kept.
+    fn predict_shrunk(&self, samples: &[&Sample], shrink: f32) -> Vec<Intention> {
         let device = Default::default();
         let mut out = Vec::with_capacity(samples.len());
         for chunk in samples.chunks(256) {
@@ -299,10 +297,10 @@ impl IntentModel {
             let (dir, first) = self
                 .net
                 .forward(self.norm.tensor::<Infer>(chunk, &device), prior.clone());
-            let dir = if self.direction_shrink == 1.0 {
+            let dir = if shrink == 1.0 {
                 dir
             } else {
-                (dir - prior.clone()) * self.direction_shrink + prior
+                (dir - prior.clone()) * shrink + prior
             };
             let dir: Vec<f32> = softmax(dir, 1).into_data().to_vec().unwrap_or_default();
             let first: Vec<f32> = sigmoid(first).into_data().to_vec().unwrap_or_default();
