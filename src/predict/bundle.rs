@@ -48,6 +48,10 @@ pub struct ModelMetadata {
     /// before it was chosen).
     #[serde(default = "all_kept")]
     pub direction_shrink: f32,
+    /// Its [`IntentModel::direction_shrink_in_box`] (absent in files from before it was
+    /// chosen apart: `direction_shrink` held there too).
+    #[serde(default)]
+    pub direction_shrink_in_box: Option<f32>,
 }
 
 fn all_kept() -> f32 {
@@ -137,6 +141,7 @@ pub fn to_bytes(models: &Models, meta: &mut ModelMetadata) -> Result<Vec<u8>, Bu
     meta.features = feature_names();
     meta.normalisation = models.intent.norm.clone();
     meta.direction_shrink = models.intent.direction_shrink;
+    meta.direction_shrink_in_box = Some(models.intent.direction_shrink_in_box);
     meta.networks = std::iter::once("intention".to_string())
         .chain(models.trajectory.iter().map(|t| variant_key(t.variant)))
         .collect();
@@ -210,6 +215,8 @@ pub fn from_bytes(bytes: &[u8], what: &str) -> Result<Bundle, BundleError> {
         meta.normalisation.clone(),
         meta.train.intent,
         meta.direction_shrink,
+        meta.direction_shrink_in_box
+            .unwrap_or(meta.direction_shrink),
     )
     .map_err(|e| bad(&format!("the intention network: {e}")))?;
     let mut trajectory = Vec::new();
@@ -346,6 +353,7 @@ pub(crate) mod tests {
             losses: Vec::new(),
             metrics: serde_json::json!({}),
             direction_shrink: models.intent.direction_shrink,
+            direction_shrink_in_box: Some(models.intent.direction_shrink_in_box),
         }
     }
 
@@ -384,6 +392,27 @@ pub(crate) mod tests {
         for (a, b) in back.trajectory.iter().zip(&models.trajectory) {
             assert_eq!(a.predict(&s, &dirs, 30), b.predict(&s, &dirs, 30));
         }
+        // A file from before the share in the box was chosen apart: its one share holds
+        // there too.
+        let mut v = serde_json::to_value(&meta).unwrap();
+        v["direction_shrink"] = serde_json::json!(0.0);
+        v.as_object_mut().unwrap().remove("direction_shrink_in_box");
+        let json = serde_json::to_vec(&v).unwrap();
+        let at = MAGIC.len();
+        let len = u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap()) as usize;
+        let mut old = MAGIC.to_vec();
+        old.extend_from_slice(&(json.len() as u64).to_le_bytes());
+        old.extend_from_slice(&json);
+        old.extend_from_slice(&bytes[at + 8 + len..]);
+        let old = from_bytes(&old, "old.ufpm").unwrap();
+        assert_eq!(old.meta.direction_shrink_in_box, None);
+        assert_eq!(
+            (
+                old.intent.direction_shrink,
+                old.intent.direction_shrink_in_box
+            ),
+            (0.0, 0.0)
+        );
         // Truncated, not a model, an empty folder: clear errors.
         let cut = from_bytes(&bytes[..bytes.len() - 10], "cut.ufpm")
             .err()

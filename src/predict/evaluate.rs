@@ -87,8 +87,12 @@ pub struct IntentionReport {
     /// The share of the network's corrections to the lane prior kept (chosen on
     /// training recordings held out of a first training; 0: the lane prior itself).
     pub direction_shrink: f32,
+    /// The same share for targets inside the intersection box.
+    pub direction_shrink_in_box: f32,
     /// Over every held-out sample with a GS, TL or TR target.
     pub direction_accuracy: f64,
+    /// Over those whose target is inside the intersection box.
+    pub direction_accuracy_in_box: Option<f64>,
     /// Targets within 5 m before their stop line.
     pub direction_accuracy_at_entry: Option<f64>,
     pub vehicles_at_entry: usize,
@@ -387,7 +391,13 @@ pub fn intention_report(sets: &SampleSets, model: &IntentModel) -> IntentionRepo
         intention_epochs: model.config.epochs,
         intention_final_loss: model.losses.last().copied().unwrap_or(f32::NAN),
         direction_shrink: model.direction_shrink,
+        direction_shrink_in_box: model.direction_shrink_in_box,
         direction_accuracy: share(all.iter().map(direction_hit)),
+        direction_accuracy_in_box: opt(share(
+            all.iter()
+                .filter(|&&i| intent::in_box(owned[i]))
+                .map(direction_hit),
+        )),
         direction_accuracy_at_entry: opt(share(entry_vehicles.iter().map(direction_hit))),
         vehicles_at_entry: entry_vehicles.len(),
         direction_accuracy_at_30m: opt(share(thirty_vehicles.iter().map(direction_hit))),
@@ -514,13 +524,15 @@ pub fn format_table(r: &PredictionReport) -> String {
         let _ = writeln!(
             out,
             "\nintention LSTM ({} epochs, final loss {:.3}, corrections to the lane prior kept \
-             {:.1}): direction accuracy {:.3} over every sample; per vehicle at the entry {} ({} \
+             {:.1}, {:.1} in the box): direction accuracy {:.3} over every sample ({} in the box); per vehicle at the entry {} ({} \
              vehicles; {} per sample), 30 m before it {} ({} vehicles; {} per sample); yield \
              accuracy {:.3}",
             i.intention_epochs,
             i.intention_final_loss,
             i.direction_shrink,
+            i.direction_shrink_in_box,
             i.direction_accuracy,
+            pct(i.direction_accuracy_in_box),
             pct(i.direction_accuracy_at_entry),
             i.vehicles_at_entry,
             pct(i.direction_accuracy_at_entry_per_sample),

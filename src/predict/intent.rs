@@ -108,9 +108,21 @@ pub struct IntentModel {
     /// Mean training loss of each epoch.
     pub losses: Vec<f32>,
     /// The share of its corrections to the lane prior's log-probabilities that the
-    /// direction keeps, 0 (the lane prior) to 1 (the network as trained): on a few
-    /// hundred drivers the corrections fit the training drivers better than new ones.
+    /// direction keeps while the target is not yet in the intersection box, 0 (the lane
+    /// prior) to 1 (the network as trained): on a few hundred drivers the corrections
+    /// fit the training drivers better than new ones.
     pub direction_shrink: f32,
+    /// The same share for a target inside the box, where its heading already shows
+    /// where it turns.
+    pub direction_shrink_in_box: f32,
+}
+
+/// Whether the target's last state is inside the intersection box (road section 0).
+pub fn in_box(s: &Sample) -> bool {
+    s.target_history
+        .last()
+        .and_then(|x| x.road)
+        .is_some_and(|r| r.section_id.0 == 0)
 }
 
 /// What the network says of one sample.
@@ -207,18 +219,18 @@ pub fn train(samples: &[&Sample], cfg: &IntentTrainConfig) -> IntentModel {
         config: *cfg,
         losses,
         direction_shrink: 1.0,
+        direction_shrink_in_box: 1.0,
     }
 }
 
 /// The candidates for [`IntentModel::direction_shrink`].
 const SHRINK_STEPS: usize = 10;
 
-/// Trains on `samples` as [`train`] does, the share of the direction's corrections kept
+/// Trains on `samples` as [`train`] does, the shares of the direction's corrections kept
 /// chosen first ([`IntentTrainConfig::shrink_every`]): a network trained without every
-/// `shrink_every`-th recording scores each candidate share on those recordings, per
-/// target as the evaluation has it (each target's first sample in each 10 m band up to
-/// 60 m before its stop line); the best share goes to the network trained on all of
-/// them. With fewer than two recordings on either side, every correction is kept.
+/// `shrink_every`-th recording scores each candidate share on those recordings
+/// ([`best_shrinks`]); the best shares go to the network trained on all of them. With
+/// fewer than two recordings on either side, every correction is kept.
 pub fn train_shrunk(samples: &[&Sample], cfg: &IntentTrainConfig) -> IntentModel {
     let mut ids: Vec<_> = samples.iter().map(|s| s.recording).collect();
     ids.sort();
@@ -230,66 +242,78 @@ pub fn train_shrunk(samples: &[&Sample], cfg: &IntentTrainConfig) -> IntentModel
         .collect();
     let (check, fit): (Vec<&Sample>, Vec<&Sample>) =
         samples.iter().partition(|s| held.contains(&s.recording));
-    let shrink = if cfg.shrink_every < 2 || held.len() < 2 || ids.len() - held.len() < 2 {
-        1.0
+    let (shrink, in_box) = if cfg.shrink_every < 2 || held.len() < 2 || ids.len() - held.len() < 2 {
+        (1.0, 1.0)
     } else {
-        best_shrink(&train(&fit, cfg), &check)
+        best_shrinks(&train(&fit, cfg), &check)
     };
     tracing::info!(
         shrink,
+        in_box,
         checked_on = held.len(),
         "share of the direction's corrections kept"
     );
     let mut model = train(samples, cfg);
     model.direction_shrink = shrink;
+    model.direction_shrink_in_box = in_box;
     model
 }
 
-/// The share (of `0, 1/SHRINK_STEPS, …, 1`) that scores best on `check`; the smaller on
-/// a tie.
-fn best_shrink(model: &IntentModel, check: &[&Sample]) -> f32 {
+/// The shares (of `0, 1/SHRINK_STEPS, …, 1`) that score best on `check`, the smaller on
+/// a tie: before the box, per target as the evaluation has it (each target's first
+/// sample in each 10 m band up to 60 m before its stop line); in the box, per sample.
+fn best_shrinks(model: &IntentModel, check: &[&Sample]) -> (f32, f32) {
     let check: Vec<&Sample> = check
         .iter()
         .copied()
         .filter(|s| direction_class(s.direction).is_some())
         .collect();
-    let firsts: Vec<usize> = (0..6)
+    let approaching: Vec<usize> = (0..6)
         .flat_map(|k| {
             let (lo, hi) = (10.0 * k as f64, 10.0 * (k + 1) as f64);
             first_per_target(&check, |s| {
-                s.to_stop_line_m.is_some_and(|d| d >= lo && d < hi)
+                !in_box(s) && s.to_stop_line_m.is_some_and(|d| d >= lo && d < hi)
             })
         })
         .collect();
-    let mut best = (0usize, 1.0f32);
+    let inside: Vec<usize> = (0..check.len()).filter(|&i| in_box(check[i])).collect();
+    let mut best = [(0usize, 1.0f32); 2];
     for step in 0..=SHRINK_STEPS {
         let shrink = step as f32 / SHRINK_STEPS as f32;
-        let got = model.predict_shrunk(&check, shrink);
-        let hits = firsts
-            .iter()
-            .filter(|&&i| got[i].most_likely() == check[i].direction)
-            .count();
+        let got = model.predict_shrunk(&check, shrink, shrink);
+        for (b, which) in best.iter_mut().zip([&approaching, &inside]) {
+            let hits = which
+                .iter()
+                .filter(|&&i| got[i].most_likely() == check[i].direction)
+                .count();
+            if step == 0 || hits > b.0 {
+                *b = (hits, shrink);
+            }
+        }
         tracing::debug!(
             shrink,
-            hits,
-            targets = firsts.len(),
+            approaching = approaching.len(),
+            inside = inside.len(),
             "direction on the recordings held out for the shrink"
         );
-        if step == 0 || hits > best.0 {
-            best = (hits, shrink);
-        }
     }
-    best.1
+    (best[0].1, best[1].1)
 }
 
 impl IntentModel {
     /// The network's intentions for `samples`, in order.
     pub fn predict(&self, samples: &[&Sample]) -> Vec<Intention> {
-        self.predict_shrunk(samples, self.direction_shrink)
+        self.predict_shrunk(samples, self.direction_shrink, self.direction_shrink_in_box)
     }
 
-    /// The intentions with `shrink` of the direction's corrections kept.
-    fn predict_shrunk(&self, samples: &[&Sample], shrink: f32) -> Vec<Intention> {
+    /// The intentions with `shrink` of the direction's corrections kept before the box
+    /// and `shrink_in_box` inside it.
+    fn predict_shrunk(
+        &self,
+        samples: &[&Sample],
+        shrink: f32,
+        shrink_in_box: f32,
+    ) -> Vec<Intention> {
         let device = Default::default();
         let mut out = Vec::with_capacity(samples.len());
         for chunk in samples.chunks(256) {
@@ -297,10 +321,18 @@ impl IntentModel {
             let (dir, first) = self
                 .net
                 .forward(self.norm.tensor::<Infer>(chunk, &device), prior.clone());
-            let dir = if shrink == 1.0 {
+            let dir = if shrink == 1.0 && shrink_in_box == 1.0 {
                 dir
             } else {
-                (dir - prior.clone()) * shrink + prior
+                let shares: Vec<f32> = chunk
+                    .iter()
+                    .flat_map(|s| [if in_box(s) { shrink_in_box } else { shrink }; 3])
+                    .collect();
+                let shares = Tensor::<Infer, 2>::from_data(
+                    TensorData::new(shares, [chunk.len(), 3]),
+                    &device,
+                );
+                (dir - prior.clone()) * shares + prior
             };
             let dir: Vec<f32> = softmax(dir, 1).into_data().to_vec().unwrap_or_default();
             let first: Vec<f32> = sigmoid(first).into_data().to_vec().unwrap_or_default();
@@ -326,6 +358,7 @@ impl IntentModel {
         norm: Normalisation,
         config: IntentTrainConfig,
         direction_shrink: f32,
+        direction_shrink_in_box: f32,
     ) -> Result<IntentModel, burn::record::RecorderError> {
         let net = features::with_weights(
             IntentNet::<Infer>::new(config.hidden, &Default::default()),
@@ -337,6 +370,7 @@ impl IntentModel {
             config,
             losses: Vec::new(),
             direction_shrink,
+            direction_shrink_in_box,
         })
     }
 }
@@ -387,6 +421,7 @@ mod tests {
         let s: Vec<&Sample> = owned.iter().collect();
         let mut model = train(&s, &quick());
         model.direction_shrink = 0.0;
+        model.direction_shrink_in_box = 0.0;
         let got = model.predict(&s);
         let prior: Vec<f32> = burn::tensor::activation::softmax(
             model.norm.lane_prior::<Infer>(&s, &Default::default()),
@@ -411,42 +446,67 @@ mod tests {
         let owned = owned();
         let s: Vec<&Sample> = owned.iter().collect();
         let model = train(&s, &quick());
-        // Per target: its first sample in each 10 m band before the stop line.
+        // Before the box, per target: its first sample in each 10 m band before the stop
+        // line; inside it, every sample.
         let firsts: Vec<usize> = (0..6)
             .flat_map(|k| {
                 let (lo, hi) = (10.0 * k as f64, 10.0 * (k + 1) as f64);
-                first_per_target(&s, |x| x.to_stop_line_m.is_some_and(|d| d >= lo && d < hi))
+                first_per_target(&s, |x| {
+                    !in_box(x) && x.to_stop_line_m.is_some_and(|d| d >= lo && d < hi)
+                })
             })
             .collect();
-        assert!(!firsts.is_empty());
+        let inside: Vec<usize> = (0..s.len()).filter(|&i| in_box(s[i])).collect();
+        assert!(!firsts.is_empty() && !inside.is_empty());
         let mut m = IntentModel::from_weights(
             model.weights().unwrap(),
             model.norm.clone(),
             model.config,
             1.0,
+            1.0,
         )
         .unwrap();
-        let mut score = |shrink: f32| {
+        let mut score = |shrink: f32, shrink_in_box: f32, which: &[usize]| {
             m.direction_shrink = shrink;
+            m.direction_shrink_in_box = shrink_in_box;
             let got = m.predict(&s);
-            firsts
+            which
                 .iter()
                 .filter(|&&i| got[i].most_likely() == s[i].direction)
                 .count()
         };
-        let best = best_shrink(&model, &s);
-        assert!((0.0..=1.0).contains(&best));
-        let at_best = score(best);
+        let (best, best_in_box) = best_shrinks(&model, &s);
+        assert!((0.0..=1.0).contains(&best) && (0.0..=1.0).contains(&best_in_box));
+        let at_best = score(best, best_in_box, &firsts);
+        let at_best_in_box = score(best, best_in_box, &inside);
         for step in 0..=SHRINK_STEPS {
             let shrink = step as f32 / SHRINK_STEPS as f32;
-            let here = score(shrink);
+            // Each share acts on its own samples only.
+            assert_eq!(score(shrink, best_in_box, &inside), at_best_in_box);
+            assert_eq!(score(best, shrink, &firsts), at_best);
+            let here = score(shrink, best_in_box, &firsts);
             assert!(at_best >= here, "{best}: {at_best} < {shrink}: {here}");
             if shrink < best {
                 assert!(here < at_best, "a smaller share scores as well: {shrink}");
             }
+            let here = score(best, shrink, &inside);
+            assert!(
+                at_best_in_box >= here,
+                "in the box {best_in_box}: {at_best_in_box} < {shrink}: {here}"
+            );
+            if shrink < best_in_box {
+                assert!(
+                    here < at_best_in_box,
+                    "a smaller share scores as well in the box: {shrink}"
+                );
+            }
         }
         // One recording: nothing to hold out, every correction kept.
-        assert_eq!(train_shrunk(&s, &quick()).direction_shrink, 1.0);
+        let whole = train_shrunk(&s, &quick());
+        assert_eq!(
+            (whole.direction_shrink, whole.direction_shrink_in_box),
+            (1.0, 1.0)
+        );
     }
 
     #[test]
@@ -463,7 +523,7 @@ mod tests {
         assert_eq!(a, b);
         // Saved and loaded, the network answers the same.
         let back =
-            IntentModel::from_weights(model.weights().unwrap(), model.norm.clone(), cfg, 1.0)
+            IntentModel::from_weights(model.weights().unwrap(), model.norm.clone(), cfg, 1.0, 1.0)
                 .unwrap()
                 .predict(&s);
         assert_eq!(a, back);

@@ -97,6 +97,7 @@ pub async fn train_and_record(
         losses: Vec::new(),
         metrics: serde_json::to_value(&report).unwrap_or_default(),
         direction_shrink: models.intent.direction_shrink,
+        direction_shrink_in_box: Some(models.intent.direction_shrink_in_box),
     };
     let bytes = bundle::to_bytes(&models, &mut meta)?;
     let path = bundle::write(out_dir, &meta.version, &bytes, &meta)?;
