@@ -268,15 +268,7 @@ fn best_shrinks(model: &IntentModel, check: &[&Sample]) -> (f32, f32) {
         .copied()
         .filter(|s| direction_class(s.direction).is_some())
         .collect();
-    let approaching: Vec<usize> = (0..6)
-        .flat_map(|k| {
-            let (lo, hi) = (10.0 * k as f64, 10.0 * (k + 1) as f64);
-            first_per_target(&check, |s| {
-                !in_box(s) && s.to_stop_line_m.is_some_and(|d| d >= lo && d < hi)
-            })
-        })
-        .collect();
-    let inside: Vec<usize> = (0..check.len()).filter(|&i| in_box(check[i])).collect();
+    let (approaching, inside) = scored_samples(&check);
     let mut best = [(0usize, 1.0f32); 2];
     for step in 0..=SHRINK_STEPS {
         let shrink = step as f32 / SHRINK_STEPS as f32;
@@ -298,6 +290,22 @@ fn best_shrinks(model: &IntentModel, check: &[&Sample]) -> (f32, f32) {
         );
     }
     (best[0].1, best[1].1)
+}
+
+/// The samples each share is scored on: before the box, each target's first sample in
+/// each 10 m band up to 60 m before its stop line; inside it, every sample (indices
+/// into `samples`).
+fn scored_samples(samples: &[&Sample]) -> (Vec<usize>, Vec<usize>) {
+    let approaching = (0..6)
+        .flat_map(|k| {
+            let (lo, hi) = (10.0 * k as f64, 10.0 * (k + 1) as f64);
+            first_per_target(samples, |s| {
+                !in_box(s) && s.to_stop_line_m.is_some_and(|d| d >= lo && d < hi)
+            })
+        })
+        .collect();
+    let inside = (0..samples.len()).filter(|&i| in_box(samples[i])).collect();
+    (approaching, inside)
 }
 
 impl IntentModel {
@@ -446,17 +454,7 @@ mod tests {
         let owned = owned();
         let s: Vec<&Sample> = owned.iter().collect();
         let model = train(&s, &quick());
-        // Before the box, per target: its first sample in each 10 m band before the stop
-        // line; inside it, every sample.
-        let firsts: Vec<usize> = (0..6)
-            .flat_map(|k| {
-                let (lo, hi) = (10.0 * k as f64, 10.0 * (k + 1) as f64);
-                first_per_target(&s, |x| {
-                    !in_box(x) && x.to_stop_line_m.is_some_and(|d| d >= lo && d < hi)
-                })
-            })
-            .collect();
-        let inside: Vec<usize> = (0..s.len()).filter(|&i| in_box(s[i])).collect();
+        let (firsts, inside) = scored_samples(&s);
         assert!(!firsts.is_empty() && !inside.is_empty());
         let mut m = IntentModel::from_weights(
             model.weights().unwrap(),
