@@ -127,6 +127,26 @@ pub struct ClassicalDetector {
     /// The warp region at half resolution (coarse pixel `(i, j)` is canvas pixel
     /// `(2i, 2j)`).
     coarse_region: Vec<core::Rect>,
+    /// The full-resolution canvas of the last frame, kept for the next one (a detector
+    /// works on one frame at a time, on one thread).
+    scratch: std::cell::RefCell<Option<WarpCanvas>>,
+}
+
+/// A canvas a frame was warped into, black but in `written`.
+struct WarpCanvas {
+    mat: Mat,
+    written: Vec<core::Rect>,
+}
+
+impl WarpCanvas {
+    /// The canvas all black again: only what was written is cleared, not the whole
+    /// canvas (a frame's tiles are a few percent of it).
+    fn cleared(mut self) -> opencv::Result<Mat> {
+        for r in self.written.drain(..) {
+            Mat::roi_mut(&mut self.mat, r)?.set_to_def(&Scalar::all(0.0))?;
+        }
+        Ok(self.mat)
+    }
 }
 
 /// For each background level `b`, the frame levels `lo..=hi` that a channel may take and
@@ -464,6 +484,7 @@ impl ClassicalDetector {
             road,
             warp_bands,
             coarse_region: Vec::new(),
+            scratch: std::cell::RefCell::new(None),
         };
         detector.coarse_region = detector
             .warp_rects(&Tiles::all(width, height))
@@ -499,13 +520,13 @@ impl ClassicalDetector {
         } else {
             (Tiles::all(width, height), None)
         };
-        let mut warped = Mat::new_size_with_default(self.size, core::CV_8UC3, Scalar::all(0.0))?;
-        warp_into(
-            frame_bgr,
-            &canvas_from_frame,
-            &mut warped,
-            &self.warp_rects(&tiles),
-        )?;
+        // Black but where this frame is warped (read only there), as a new canvas would be.
+        let mut warped = match self.scratch.take() {
+            Some(c) => c.cleared()?,
+            None => Mat::new_size_with_default(self.size, core::CV_8UC3, Scalar::all(0.0))?,
+        };
+        let mut written = self.warp_rects(&tiles);
+        warp_into(frame_bgr, &canvas_from_frame, &mut warped, &written)?;
         let gain = match coarse_gain {
             Some(g) => g,
             None => {
@@ -525,12 +546,9 @@ impl ClassicalDetector {
         let mut warp_for = |reach: Tiles, warped: &mut Mat| -> opencv::Result<()> {
             let missing = reach.minus(&warped_tiles);
             if missing.count() > 0 {
-                warp_into(
-                    frame_bgr,
-                    &canvas_from_frame,
-                    warped,
-                    &self.warp_rects(&missing),
-                )?;
+                let rects = self.warp_rects(&missing);
+                warp_into(frame_bgr, &canvas_from_frame, warped, &rects)?;
+                written.extend(rects);
                 warped_tiles.add(&missing);
             }
             Ok(())
@@ -572,6 +590,10 @@ impl ClassicalDetector {
         for d in &mut found {
             self.canvas.to_reference(d);
         }
+        self.scratch.replace(Some(WarpCanvas {
+            mat: warped,
+            written,
+        }));
         Ok(found)
     }
 
@@ -1068,11 +1090,8 @@ impl ClassicalDetector {
         let bg = &self.background;
         let road_colour = &self.road_colour;
         let road_typical = &self.road_typical;
-        // Two threads, each on half of the rows.
-        let half_rows = height.div_ceil(2);
+        // On this thread alone: the frames keep both cores busy already.
         let stride = vehicles_raw.stride;
-        let (veh_a, veh_b) = vehicles_raw.words.split_at_mut(half_rows * stride);
-        let (shd_a, shd_b) = shadow_raw.words.split_at_mut(half_rows * stride);
         let fg_levels = cfg.fg_levels as f32;
         let unchanged = unchanged_levels(gain, fg_levels);
         let classify = |row0: usize, vehicle_out: &mut [u64], shadow_out: &mut [u64]| {
@@ -1158,10 +1177,7 @@ impl ClassicalDetector {
                 set(vehicle_out, i);
             }
         };
-        std::thread::scope(|s| {
-            s.spawn(|| classify(0, veh_a, shd_a));
-            classify(half_rows, veh_b, shd_b);
-        });
+        classify(0, &mut vehicles_raw.words, &mut shadow_raw.words);
         // Opened by a 3×3 square (specks go), closed by a 5×5 ellipse (gaps close).
         let as_mat = |bits: &BitMask| -> opencv::Result<Mat> {
             // SAFETY: every byte is written by `write_bytes` before it is read.
