@@ -1824,6 +1824,49 @@ mod tests {
     }
 
     #[test]
+    fn a_kept_canvas_is_black_again_once_cleared() {
+        let mut mat =
+            Mat::new_size_with_default(Size::new(W, H), core::CV_8UC3, Scalar::all(0.0)).unwrap();
+        let written = vec![Rect::new(0, 0, 16, 16), Rect::new(40, 32, 48, 16)];
+        for r in &written {
+            Mat::roi_mut(&mut mat, *r)
+                .unwrap()
+                .set_to_def(&Scalar::all(77.0))
+                .unwrap();
+        }
+        let mat = WarpCanvas { mat, written }.cleared().unwrap();
+        assert!(mat.data_bytes().unwrap().iter().all(|&b| b == 0));
+    }
+
+    #[test]
+    fn a_detector_sees_each_frame_as_a_new_one_would() {
+        // It keeps its canvas from frame to frame: nothing of a frame may show in the next.
+        const BODY: [u8; 3] = [30, 30, 150];
+        let road = vec![100u8; (W * H * 3) as usize];
+        let mut bg = background(road.clone(), road.clone());
+        bg.road_typical = road.clone();
+        let frames: Vec<(Mat, Homography)> = [(20..70, 0.0), (60..110, 0.0), (140..190, 3.0)]
+            .into_iter()
+            .map(|(xs, shift)| {
+                let mut f = road.clone();
+                paint(&mut f, xs, BODY);
+                let m = mat_from_slice(&f, 3, H as usize).unwrap();
+                (m, Homography::translation(shift, 0.0))
+            })
+            .collect();
+        let fresh = |i: usize| {
+            let d = ClassicalDetector::new(&bg, None, ClassicalConfig::new(0.1)).unwrap();
+            d.detect(0, &frames[i].0, &frames[i].1).unwrap()
+        };
+        let kept = ClassicalDetector::new(&bg, None, ClassicalConfig::new(0.1)).unwrap();
+        for i in [0, 1, 2, 0, 2, 1] {
+            let found = kept.detect(0, &frames[i].0, &frames[i].1).unwrap();
+            assert_eq!(found.len(), 1, "frame {i}: {found:?}");
+            assert_eq!(found, fresh(i), "frame {i}");
+        }
+    }
+
+    #[test]
     fn a_bus_that_crept_forward_out_of_the_background_is_one_box() {
         const BODY: [u8; 3] = [30, 30, 150];
         const ROOF: [u8; 3] = [235, 235, 235];
