@@ -1094,25 +1094,16 @@ impl ClassicalDetector {
         let stride = vehicles_raw.stride;
         let fg_levels = cfg.fg_levels as f32;
         let unchanged = unchanged_levels(gain, fg_levels);
-        let classify = |row0: usize, vehicle_out: &mut [u64], shadow_out: &mut [u64]| {
-            let (p0, n) = (row0 * width, vehicle_out.len() / stride * width);
+        {
+            let (vehicle_out, shadow_out) = (&mut vehicles_raw.words, &mut shadow_raw.words);
             let set = |out: &mut [u64], i: usize| {
                 out[(i / width) * stride + (i % width) / 64] |= 1 << (i % width % 64);
             };
-            let (vs, ws, bs) = (
-                &v[p0..p0 + n],
-                &w[p0 * 3..(p0 + n) * 3],
-                &bg[p0 * 3..(p0 + n) * 3],
-            );
-            let road_here = tested
-                .iter()
-                .map(|&(s, e)| (s.max(p0) - p0, e.min(p0 + n).saturating_sub(p0)))
-                .filter(|(s, e)| s < e);
-            for i in road_here.flat_map(|(s, e)| s..e) {
-                if vs[i] == 0 {
+            for p in tested.iter().flat_map(|&(s, e)| s..e) {
+                if v[p] == 0 {
                     continue;
                 }
-                let (px, bp) = (&ws[i * 3..i * 3 + 3], &bs[i * 3..i * 3 + 3]);
+                let (px, bp) = (&w[p * 3..p * 3 + 3], &bg[p * 3..p * 3 + 3]);
                 // Most pixels are the background (every channel within `fg_levels` of it
                 // times the gain, by the table): the ratios only where it changed.
                 if (0..3).all(|c| {
@@ -1127,7 +1118,6 @@ impl ClassicalDetector {
                     (bp[2] as f32 * gain).max(1.0),
                 ];
                 let x = [px[0] as f32, px[1] as f32, px[2] as f32];
-                let p = p0 + i;
                 let (mut rmin, mut rmax, mut rsum) = (f32::MAX, f32::MIN, 0.0f32);
                 for c in 0..3 {
                     let r = x[c] / b[c];
@@ -1166,7 +1156,7 @@ impl ClassicalDetector {
                     if on_road.is_none_or(|rc| {
                         (0..3).all(|c| px[c] as f32 <= cfg.shadow_ratio.1 * rc[c] as f32 * gain)
                     }) {
-                        set(shadow_out, i);
+                        set(shadow_out, p);
                     }
                     continue;
                 }
@@ -1174,10 +1164,9 @@ impl ClassicalDetector {
                 if ghost_by(road_colour, 2.0 * far) || ghost_by(road_typical, 3.0 * far) {
                     continue;
                 }
-                set(vehicle_out, i);
+                set(vehicle_out, p);
             }
-        };
-        classify(0, &mut vehicles_raw.words, &mut shadow_raw.words);
+        }
         // Opened by a 3×3 square (specks go), closed by a 5×5 ellipse (gaps close).
         let as_mat = |bits: &BitMask| -> opencv::Result<Mat> {
             // SAFETY: every byte is written by `write_bytes` before it is read.
