@@ -11,6 +11,15 @@ use urbanflow::dataset::TrackPoint;
 use urbanflow::predict::samples::{SampleConfig, Split, samples_of, split_of};
 use urbanflow::store::Store;
 
+fn speed(p: &TrackPoint) -> f64 {
+    p.vx_mps.hypot(p.vy_mps)
+}
+
+/// Distance from `p` to the world point `c`, m.
+fn to(p: &TrackPoint, c: [f64; 2]) -> f64 {
+    (p.x_m - c[0]).hypot(p.y_m - c[1])
+}
+
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     anyhow::ensure!(args.len() == 3, "usage: yield_scene DB OUT.csv");
@@ -93,11 +102,11 @@ fn main() -> anyhow::Result<()> {
                 let pts = &by_track[&t];
                 let i = pts.iter().position(|p| p.frame == t0).unwrap_or(0);
                 let mut k = i;
-                while k > 0 && pts[k].vx_mps.hypot(pts[k].vy_mps) < 0.5 {
+                while k > 0 && speed(pts[k]) < 0.5 {
                     k -= 1;
                 }
                 let mut j = i;
-                while j > 0 && pts[j].vx_mps.hypot(pts[j].vy_mps) < 3.0 {
+                while j > 0 && speed(pts[j]) < 3.0 {
                     j -= 1;
                 }
                 (
@@ -124,9 +133,9 @@ fn main() -> anyhow::Result<()> {
                     format!("{}", rec.pairs[s.pair_index].kind),
                 ];
                 let feat = |v: &TrackPoint| -> Vec<f64> {
-                    let d = ((v.x_m - c[0]).powi(2) + (v.y_m - c[1]).powi(2)).sqrt();
-                    let speed = v.vx_mps.hypot(v.vy_mps);
-                    let ax = (v.ax_mps2 * v.vx_mps + v.ay_mps2 * v.vy_mps) / speed.max(0.1);
+                    let d = to(v, c);
+                    let v_mps = speed(v);
+                    let ax = (v.ax_mps2 * v.vx_mps + v.ay_mps2 * v.vy_mps) / v_mps.max(0.1);
                     let (s_m, inbox, lane, sec) = match v.road {
                         Some(r) => (
                             r.s_m,
@@ -149,7 +158,7 @@ fn main() -> anyhow::Result<()> {
                             if r.section_id != me.section_id {
                                 continue;
                             }
-                            let sp = p.vx_mps.hypot(p.vy_mps);
+                            let sp = speed(p);
                             if r.s_m < 25.0 {
                                 av += sp;
                                 an += 1.0;
@@ -171,9 +180,9 @@ fn main() -> anyhow::Result<()> {
                         }
                     }
                     let appr_v = if an > 0.0 { av / an } else { -1.0 };
-                    let ttc = (d / speed.max(0.3)).min(60.0);
+                    let ttc = (d / v_mps.max(0.3)).min(60.0);
                     vec![
-                        d, speed, ax, s_m, inbox, lane, sec, nlane, gap, lspeed, narm, appr_v,
+                        d, v_mps, ax, s_m, inbox, lane, sec, nlane, gap, lspeed, narm, appr_v,
                         astop, an, ttc,
                     ]
                 };
@@ -189,8 +198,7 @@ fn main() -> anyhow::Result<()> {
                 let box_v = if in_box.is_empty() {
                     -1.0
                 } else {
-                    in_box.iter().map(|p| p.vx_mps.hypot(p.vy_mps)).sum::<f64>()
-                        / in_box.len() as f64
+                    in_box.iter().map(|p| speed(p)).sum::<f64>() / in_box.len() as f64
                 };
                 let tsec = tp.road.map(|r| r.section_id);
                 let osec = op.road.map(|r| r.section_id);
@@ -203,7 +211,7 @@ fn main() -> anyhow::Result<()> {
                                 && Some(r.section_id) != osec
                                 && r.d_m > 0.0
                                 && r.s_m < 15.0
-                        }) && p.vx_mps.hypot(p.vy_mps) > 2.0
+                        }) && speed(p) > 2.0
                     })
                     .count();
                 let od = of[0];
@@ -214,7 +222,7 @@ fn main() -> anyhow::Result<()> {
                     if p.track_id == op.track_id || p.track_id == tp.track_id {
                         continue;
                     }
-                    let d = ((p.x_m - c[0]).powi(2) + (p.y_m - c[1]).powi(2)).sqrt();
+                    let d = to(p, c);
                     let same_way = p.vx_mps * oh[0] + p.vy_mps * oh[1] > 0.0
                         || p.road.is_some_and(|r| Some(r.section_id) == osec);
                     let on_path = p.road.is_some_and(|r| {
