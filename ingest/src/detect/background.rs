@@ -279,7 +279,7 @@ impl BackgroundBuilder {
         }
         let pixels_restored = restore(
             &mut image, &alt, &ambiguous, &local, &road_mode, &samples, &self.cfg, h,
-        )? + restore_recurring(&mut image, &samples, &road_mode, &self.cfg);
+        )? + restore_recurring(&mut image, &samples, &road_mode, &self.cfg)?;
         drop(road_mode);
         let road_typical = typical.to_pixels(h);
         drop(typical);
@@ -801,7 +801,8 @@ fn restore(
     // start of the recording, so no sample shows the marking before it) has two states
     // on the marking only: a thin bright main state swapped alone is the marking, and
     // stays. Inside a wide region that swaps (a vehicle that waited), thin bright
-    // details (a roof's edges) swap with it.
+    // details (a roof's edges) swap with it when they came and went with it: a marking
+    // beside a waiting vehicle, covered at other times by another one, stays.
     let side = cfg.marking_max_px;
     let kernel = imgproc::get_structuring_element(
         imgproc::MORPH_RECT,
@@ -812,18 +813,108 @@ fn restore(
     let solid = crate::cvmat::morph(&swap_mat, imgproc::MORPH_CLOSE, &kernel)?;
     let wide = crate::cvmat::morph(&solid, imgproc::MORPH_OPEN, &kernel)?;
     let wide = wide.data_bytes()?;
-    let put_back: Vec<usize> = (0..swap.len())
-        .filter(|&p| swap[p] != 0 && (thin[p] == 0 || wide[p] != 0))
+    let body: Vec<usize> = (0..swap.len())
+        .filter(|&p| swap[p] != 0 && thin[p] == 0)
         .collect();
+    let body = Waits::of(image, second, samples, body, cfg, height);
+    let details: Vec<(usize, Option<(usize, usize)>)> = (0..swap.len())
+        .filter(|&p| swap[p] != 0 && thin[p] != 0 && wide[p] != 0)
+        .filter_map(|p| {
+            let (alt, main) = (&second[p * 4..p * 4 + 3], &image[p * 3..p * 3 + 3]);
+            let wait = waiting_stretch(samples, p, alt, main, cfg)?;
+            body.one_near(p, wait).then_some((p, Some(wait)))
+        })
+        .collect();
+    let put_back = body.with(details);
     let rim = rim_came_and_went(image, second, road_mode, samples, &put_back, cfg, height);
-    for &p in put_back.iter().chain(&rim) {
+    for &p in put_back.pixels.iter().chain(&rim) {
         image[p * 3..p * 3 + 3].copy_from_slice(&second[p * 4..p * 4 + 3]);
     }
-    Ok(put_back.len() + rim.len())
+    Ok(put_back.pixels.len() + rim.len())
 }
 
 /// How far around a pixel put back `restore` looks for the rim of its vehicle, px.
 const RIM_PX: usize = 6;
+
+/// Pixels a repair replaced (ascending), each with the stretch of samples (first, last)
+/// in which the value it replaced lasted (none when that was not one wait), looked up
+/// around a pixel by binary search: a detail beside them goes with them when its value
+/// lasted the same stretch, as the same vehicle's.
+struct Waits {
+    pixels: Vec<usize>,
+    stretches: Vec<Option<(usize, usize)>>,
+    width: usize,
+    height: usize,
+}
+
+impl Waits {
+    fn of(
+        image: &[u8],
+        second: &[u8],
+        samples: &[Vec<u8>],
+        pixels: Vec<usize>,
+        cfg: &BackgroundConfig,
+        height: usize,
+    ) -> Waits {
+        debug_assert!(pixels.is_sorted());
+        let stretches = pixels
+            .iter()
+            .map(|&p| {
+                waiting_stretch(
+                    samples,
+                    p,
+                    &second[p * 4..p * 4 + 3],
+                    &image[p * 3..p * 3 + 3],
+                    cfg,
+                )
+            })
+            .collect();
+        Waits {
+            pixels,
+            stretches,
+            width: image.len() / 3 / height.max(1),
+            height,
+        }
+    }
+
+    /// These and `more` (pixels not among these, with their stretches), in order.
+    fn with(self, more: Vec<(usize, Option<(usize, usize)>)>) -> Waits {
+        let mut all: Vec<(usize, Option<(usize, usize)>)> = self
+            .pixels
+            .into_iter()
+            .zip(self.stretches)
+            .chain(more)
+            .collect();
+        all.sort_unstable_by_key(|&(p, _)| p);
+        let (pixels, stretches) = all.into_iter().unzip();
+        Waits {
+            pixels,
+            stretches,
+            ..self
+        }
+    }
+
+    /// The pixels within `RIM_PX` of `p` (a square), in the image.
+    fn window(&self, p: usize) -> impl Iterator<Item = usize> + use<> {
+        let (w, h) = (self.width, self.height);
+        let (x, y) = (p % w, p / w);
+        let ys = y.saturating_sub(RIM_PX)..(y + RIM_PX + 1).min(h);
+        let xs = x.saturating_sub(RIM_PX)..(x + RIM_PX + 1).min(w);
+        ys.flat_map(move |yy| xs.clone().map(move |xx| yy * w + xx))
+    }
+
+    /// Whether one of these within `RIM_PX` of `p` waited in `(first, last)`, give or
+    /// take a sample.
+    fn one_near(&self, p: usize, (first, last): (usize, usize)) -> bool {
+        self.window(p).any(|q| {
+            self.pixels
+                .binary_search(&q)
+                .ok()
+                .and_then(|i| self.stretches[i])
+                .is_some_and(|(f, l)| f.abs_diff(first) <= 1 && l.abs_diff(last) <= 1)
+        })
+    }
+}
 
 /// The pixels within `RIM_PX` of `put_back` (not in it) whose main state, not of the
 /// road's colour around (`road`: the colour seen most often there), came and went
@@ -834,43 +925,25 @@ fn rim_came_and_went(
     second: &[u8],
     road: &CellColours,
     samples: &[Vec<u8>],
-    put_back: &[usize],
+    put_back: &Waits,
     cfg: &BackgroundConfig,
     height: usize,
 ) -> Vec<usize> {
     let n_px = image.len() / 3;
-    let width = n_px / height.max(1);
-    let states = |p: usize| (&second[p * 4..p * 4 + 3], &image[p * 3..p * 3 + 3]);
-    // The put-back pixels' stretches ((first, last) sample, or none), in their order
-    // (ascending); a pixel near them is looked up by binary search.
-    debug_assert!(put_back.is_sorted());
-    let stretches: Vec<Option<(usize, usize)>> = put_back
-        .iter()
-        .map(|&p| {
-            let (alt, main) = states(p);
-            waiting_stretch(samples, p, alt, main, cfg)
-        })
-        .collect();
-    let stretch = |q: usize| put_back.binary_search(&q).ok().and_then(|i| stretches[i]);
-    let window = |p: usize| {
-        let (x, y) = (p % width, p / width);
-        let ys = y.saturating_sub(RIM_PX)..(y + RIM_PX + 1).min(height);
-        let xs = x.saturating_sub(RIM_PX)..(x + RIM_PX + 1).min(width);
-        ys.flat_map(move |yy| xs.clone().map(move |xx| yy * width + xx))
-    };
+    debug_assert_eq!(put_back.height, height);
     let mut near = vec![false; n_px];
-    for &p in put_back {
-        for q in window(p) {
+    for &p in &put_back.pixels {
+        for q in put_back.window(p) {
             near[q] = second[q * 4 + 3] != 0;
         }
     }
-    for &p in put_back {
+    for &p in &put_back.pixels {
         near[p] = false;
     }
     (0..n_px)
         .filter(|&p| near[p])
         .filter(|&p| {
-            let (alt, main) = states(p);
+            let (alt, main) = (&second[p * 4..p * 4 + 3], &image[p * 3..p * 3 + 3]);
             // A main state of the road's colour is the road, whatever stood there
             // before and after it (the vehicles of a queue move up together).
             let main_f = [main[0] as f32, main[1] as f32, main[2] as f32];
@@ -880,12 +953,7 @@ fn rim_came_and_went(
             {
                 return false;
             }
-            let Some((first, last)) = came_and_went(samples, p, alt, main, cfg) else {
-                return false;
-            };
-            window(p).any(|q| {
-                stretch(q).is_some_and(|(f, l)| f.abs_diff(first) <= 1 && l.abs_diff(last) <= 1)
-            })
+            came_and_went(samples, p, alt, main, cfg).is_some_and(|s| put_back.one_near(p, s))
         })
         .collect()
 }
@@ -1060,24 +1128,83 @@ fn restore_recurring(
     samples: &[Vec<u8>],
     typical: &CellColours,
     cfg: &BackgroundConfig,
-) -> usize {
+) -> opencv::Result<usize> {
+    let width = typical.w;
+    let height = image.len() / 3 / width.max(1);
+    // Thin bright details (a marking, a roof's edge) go only with a replaced region
+    // beside them whose value lasted the same stretch of time (the vehicle they belong
+    // to): a marking that a vehicle of the road's colour covered twice at the end of
+    // the recording stays.
+    let thin = thin_bright(image, height, cfg.marking_max_px, cfg.differ_levels)?;
     // Both halves of the image in parallel, each thread with its own slice.
     let half = (image.len() / 3).div_ceil(2);
     let (a, b) = image.split_at_mut(half * 3);
-    std::thread::scope(|sc| {
-        let first = sc.spawn(|| recur_range(0, a, samples, typical, cfg));
-        recur_range(half, b, samples, typical, cfg) + first.join().expect("background thread")
-    })
+    // (pixel, the stretch of the valid samples its value lasted)
+    let regions_in = |p0: usize, part: &mut [u8]| -> Vec<(usize, Option<(usize, usize)>)> {
+        let mut scratch = RecurScratch::default();
+        let mut replaced = Vec::new();
+        for i in 0..part.len() / 3 {
+            let p = p0 + i;
+            if thin[p] != 0 {
+                continue;
+            }
+            let bg = [part[i * 3], part[i * 3 + 1], part[i * 3 + 2]];
+            if let Some((c, stretch)) = recurring_road(p, bg, samples, typical, cfg, &mut scratch) {
+                part[i * 3..i * 3 + 3].copy_from_slice(&c);
+                replaced.push((p, Some(stretch)));
+            }
+        }
+        replaced
+    };
+    let replaced = std::thread::scope(|sc| {
+        let first = sc.spawn(|| regions_in(0, a));
+        let second = regions_in(half, b);
+        let mut all = first.join().expect("background thread");
+        all.extend(second);
+        all
+    });
+    let (pixels, stretches) = replaced.into_iter().unzip();
+    let regions = Waits {
+        pixels,
+        stretches,
+        width,
+        height,
+    };
+    let mut scratch = RecurScratch::default();
+    let details: Vec<(usize, [u8; 3])> = (0..thin.len())
+        .filter(|&p| thin[p] != 0)
+        .filter_map(|p| {
+            let bg = [image[p * 3], image[p * 3 + 1], image[p * 3 + 2]];
+            let (c, stretch) = recurring_road(p, bg, samples, typical, cfg, &mut scratch)?;
+            regions.one_near(p, stretch).then_some((p, c))
+        })
+        .collect();
+    for &(p, c) in &details {
+        image[p * 3..p * 3 + 3].copy_from_slice(&c);
+    }
+    Ok(regions.pixels.len() + details.len())
 }
 
-/// `restore_recurring` over the pixels from `p0` on that `image` (a slice) holds.
-fn recur_range(
-    p0: usize,
-    image: &mut [u8],
+/// What `recurring_road` reuses from one pixel to the next.
+#[derive(Default)]
+struct RecurScratch {
+    vals: Vec<[u8; 3]>,
+    /// (sum of BGR, count, first index, last index), centre = sum / count.
+    clusters: Vec<([u32; 3], usize, usize, usize)>,
+    member: Vec<usize>,
+}
+
+/// `restore_recurring`'s test at pixel `p` of background value `bg`: the recurring
+/// value that replaces it, and the stretch of the valid samples (first, last) in which
+/// `bg`'s value lasted.
+fn recurring_road(
+    p: usize,
+    bg: [u8; 3],
     samples: &[Vec<u8>],
     typical: &CellColours,
     cfg: &BackgroundConfig,
-) -> usize {
+    scratch: &mut RecurScratch,
+) -> Option<([u8; 3], (usize, usize))> {
     let RecurConfig {
         min_samples,
         min_visits,
@@ -1088,130 +1215,121 @@ fn recur_range(
     } = cfg.recur;
     let margin = cfg.differ_levels as f32;
     let tol = cfg.stable_levels as i32;
-    let n_px = image.len() / 3;
     let dist = max_channel_gap;
-    let mut restored = 0;
-    let mut vals: Vec<[u8; 3]> = Vec::with_capacity(samples.len());
-    // Clusters: (sum of BGR, count, first index, last index), centre = sum / count.
-    let mut clusters: Vec<([u32; 3], usize, usize, usize)> = Vec::new();
-    let mut member: Vec<usize> = Vec::with_capacity(samples.len());
-    for i in 0..n_px {
-        let p = p0 + i;
-        let bg = [0, 1, 2].map(|c| image[i * 3 + c] as f32);
-        let Some(r) = typical.at(p) else { continue };
-        let d_bg = dist(&bg, r);
-        if d_bg <= margin {
-            continue;
-        }
-        vals.clear();
-        vals.extend(
-            samples
-                .iter()
-                .map(|s| [s[p * 3], s[p * 3 + 1], s[p * 3 + 2]])
-                .filter(|q| is_valid(q)),
-        );
-        if vals.len() < 2 * min_samples {
-            continue;
-        }
-        clusters.clear();
-        member.clear();
-        for (j, v) in vals.iter().enumerate() {
-            let near = clusters.iter().position(|(sum, n, _, _)| {
-                (0..3).all(|c| ((sum[c] / *n as u32) as i32 - v[c] as i32).abs() <= tol)
-            });
-            let k = match near {
-                Some(k) => {
-                    let cl = &mut clusters[k];
-                    for (sum, &x) in cl.0.iter_mut().zip(v) {
-                        *sum += x as u32;
-                    }
-                    cl.1 += 1;
-                    cl.3 = j;
-                    k
+    let RecurScratch {
+        vals,
+        clusters,
+        member,
+    } = scratch;
+    let bg = bg.map(|v| v as f32);
+    let r = typical.at(p)?;
+    let d_bg = dist(&bg, r);
+    if d_bg <= margin {
+        return None;
+    }
+    vals.clear();
+    vals.extend(
+        samples
+            .iter()
+            .map(|s| [s[p * 3], s[p * 3 + 1], s[p * 3 + 2]])
+            .filter(|q| is_valid(q)),
+    );
+    if vals.len() < 2 * min_samples {
+        return None;
+    }
+    clusters.clear();
+    member.clear();
+    for (j, v) in vals.iter().enumerate() {
+        let near = clusters.iter().position(|(sum, n, _, _)| {
+            (0..3).all(|c| ((sum[c] / *n as u32) as i32 - v[c] as i32).abs() <= tol)
+        });
+        let k = match near {
+            Some(k) => {
+                let cl = &mut clusters[k];
+                for (sum, &x) in cl.0.iter_mut().zip(v) {
+                    *sum += x as u32;
                 }
-                None => {
-                    clusters.push(([v[0] as u32, v[1] as u32, v[2] as u32], 1, j, j));
-                    clusters.len() - 1
-                }
-            };
-            member.push(k);
-        }
-        let centre = |k: usize| -> [f32; 3] {
-            let (sum, n, _, _) = clusters[k];
-            [0, 1, 2].map(|c| sum[c] as f32 / n as f32)
+                cl.1 += 1;
+                cl.3 = j;
+                k
+            }
+            None => {
+                clusters.push(([v[0] as u32, v[1] as u32, v[2] as u32], 1, j, j));
+                clusters.len() - 1
+            }
         };
-        // The background's own cluster: the one nearest its value.
-        let Some(own) = (0..clusters.len())
-            .min_by(|&a, &b| dist(&centre(a), &bg).total_cmp(&dist(&centre(b), &bg)))
-        else {
-            continue;
-        };
-        // Its longest stretch: members at most one sample apart.
-        let n_own = clusters[own].1;
-        let (mut best, mut best_span) = (0usize, 0usize);
-        let (mut run, mut start, mut prev) = (0usize, 0usize, None::<usize>);
-        for (j, _) in member.iter().enumerate().filter(|&(_, &m)| m == own) {
-            if prev.is_none_or(|q| j > q + 2) {
-                (run, start) = (0, j);
-            }
-            run += 1;
-            prev = Some(j);
-            if run > best {
-                (best, best_span) = (run, j - start + 1);
-            }
+        member.push(k);
+    }
+    let centre = |k: usize| -> [f32; 3] {
+        let (sum, n, _, _) = clusters[k];
+        [0, 1, 2].map(|c| sum[c] as f32 / n as f32)
+    };
+    // The background's own cluster: the one nearest its value.
+    let own = (0..clusters.len())
+        .min_by(|&a, &b| dist(&centre(a), &bg).total_cmp(&dist(&centre(b), &bg)))?;
+    // Its longest stretch: members at most one sample apart.
+    let n_own = clusters[own].1;
+    let (mut best, mut best_start, mut best_span) = (0usize, 0usize, 0usize);
+    let (mut run, mut start, mut prev) = (0usize, 0usize, None::<usize>);
+    for (j, _) in member.iter().enumerate().filter(|&(_, &m)| m == own) {
+        if prev.is_none_or(|q| j > q + 2) {
+            (run, start) = (0, j);
         }
-        // Seen from the first samples to the last ones, it was there all along. Seen
-        // again after its stretch (a vehicle of its colour driving by, or a marking the
-        // shadows of passing vehicles cross), the road must show in one more visit.
-        let (_, _, first, last) = clusters[own];
-        let all_along = first <= 1 && last + 2 >= vals.len();
-        let dense = n_own as f32 >= one_stretch * (last - first + 1) as f32;
-        let need_visits = if dense { min_visits } else { min_visits + 1 };
-        // A value no sample showed is a blend of several states (the per-channel median
-        // of a road seen less than half the time and of vehicles that waited there in
-        // turn): never the background.
-        let blend = dist(&centre(own), &bg) > tol as f32;
-        if !blend
-            && (all_along
-                || (best as f32) < one_stretch * n_own as f32
-                || best_span as f32 > max_stretch * vals.len() as f32)
-        {
-            continue; // not one stretch of time: what the scene shows between vehicles
-        }
-        let need_visits = if blend { min_visits } else { need_visits };
-        // Visits of each cluster: stretches of its members with other values between.
-        let visits = |k: usize| -> usize {
-            let mut n = 0;
-            let mut prev: Option<usize> = None;
-            for (i, &m) in member.iter().enumerate() {
-                if m == k {
-                    if prev.is_none_or(|q| i > q + 1) {
-                        n += 1;
-                    }
-                    prev = Some(i);
-                }
-            }
-            n
-        };
-        let best = (0..clusters.len())
-            .filter(|&k| {
-                let most_seen = (0..clusters.len()).all(|j| clusters[j].1 <= clusters[k].1);
-                (if blend { most_seen } else { k != own })
-                    && clusters[k].1 >= min_samples
-                    && visits(k) >= need_visits
-            })
-            .min_by(|&a, &b| dist(&centre(a), r).total_cmp(&dist(&centre(b), r)));
-        let Some(best) = best else { continue };
-        let c = centre(best);
-        let d = dist(&c, r);
-        if d <= road_levels && d < d_bg - margin {
-            for ch in 0..3 {
-                image[i * 3 + ch] = c[ch].round().clamp(1.0, 255.0) as u8;
-            }
-            restored += 1;
+        run += 1;
+        prev = Some(j);
+        if run > best {
+            (best, best_start, best_span) = (run, start, j - start + 1);
         }
     }
-    restored
+    // Seen from the first samples to the last ones, it was there all along. Seen
+    // again after its stretch (a vehicle of its colour driving by, or a marking the
+    // shadows of passing vehicles cross), the road must show in one more visit.
+    let (_, _, first, last) = clusters[own];
+    let all_along = first <= 1 && last + 2 >= vals.len();
+    let dense = n_own as f32 >= one_stretch * (last - first + 1) as f32;
+    let need_visits = if dense { min_visits } else { min_visits + 1 };
+    // A value no sample showed is a blend of several states (the per-channel median
+    // of a road seen less than half the time and of vehicles that waited there in
+    // turn): never the background.
+    let blend = dist(&centre(own), &bg) > tol as f32;
+    if !blend
+        && (all_along
+            || (best as f32) < one_stretch * n_own as f32
+            || best_span as f32 > max_stretch * vals.len() as f32)
+    {
+        return None; // not one stretch of time: what the scene shows between vehicles
+    }
+    let need_visits = if blend { min_visits } else { need_visits };
+    // Visits of each cluster: stretches of its members with other values between.
+    let visits = |k: usize| -> usize {
+        let mut n = 0;
+        let mut prev: Option<usize> = None;
+        for (i, &m) in member.iter().enumerate() {
+            if m == k {
+                if prev.is_none_or(|q| i > q + 1) {
+                    n += 1;
+                }
+                prev = Some(i);
+            }
+        }
+        n
+    };
+    let road = (0..clusters.len())
+        .filter(|&k| {
+            let most_seen = (0..clusters.len()).all(|j| clusters[j].1 <= clusters[k].1);
+            (if blend { most_seen } else { k != own })
+                && clusters[k].1 >= min_samples
+                && visits(k) >= need_visits
+        })
+        .min_by(|&a, &b| dist(&centre(a), r).total_cmp(&dist(&centre(b), r)));
+    let c = centre(road?);
+    let d = dist(&c, r);
+    (d <= road_levels && d < d_bg - margin).then(|| {
+        (
+            c.map(|v| v.round().clamp(1.0, 255.0) as u8),
+            (best_start, best_start + best_span - 1),
+        )
+    })
 }
 
 /// The side of the cells that typical colours are taken over, px.
@@ -1845,6 +1963,31 @@ mod tests {
     }
 
     #[test]
+    fn a_marking_beside_a_vehicle_that_waited_keeps_what_covered_it_later_out() {
+        // A dark van waits below the lane line (row 20) for most of the recording, so
+        // the region beside the line is put back to the road; later a dark car stops
+        // on the line twice (samples 30-33 and 37-39, the line seen between): the line's
+        // own second state is that car, nearer the asphalt than the line, and the line
+        // borders the van's wide region. It did not come and go with the van: it stays.
+        let (empty, samples) = samples_of(40, 13, |k, f| {
+            if (6..36).contains(&k) {
+                paint(f, 10, 21, 40, 30, [40, 42, 45]);
+            }
+            if (30..34).contains(&k) || k >= 37 {
+                paint(f, 16, 15, 30, 21, [60, 62, 64]);
+            }
+        });
+        let bg = background_of(samples);
+        let under_van = wrong_in(&bg.image, &empty, 12..38, 22..29);
+        assert!(
+            under_van <= 8,
+            "{under_van} of 182 px under the van are not road"
+        );
+        let line = wrong_in(&bg.image, &empty, 16..30, 20..21);
+        assert!(line <= 1, "{line} of 14 px of the line are not the line");
+    }
+
+    #[test]
     fn the_road_between_two_dark_vehicles_waiting_in_turn_is_the_background() {
         let mut rng = SimRng::new(10);
         let empty = road(&mut rng);
@@ -1929,7 +2072,7 @@ mod tests {
             &image[p..p + 3]
         );
         let typical = CellColours::uniform(W, H, [88.0; 3]);
-        restore_recurring(&mut image, &samples, &typical, &BackgroundConfig::default());
+        restore_recurring(&mut image, &samples, &typical, &BackgroundConfig::default()).unwrap();
         let wrong = wrong_in(&image, &empty, 10..30, 5..13);
         assert!(
             wrong <= 8,
@@ -1959,7 +2102,7 @@ mod tests {
             .collect();
         let mut image = empty.clone();
         paint(&mut image, 10, 5, 30, 13, van);
-        restore_recurring(&mut image, &samples, &typical, &cfg);
+        restore_recurring(&mut image, &samples, &typical, &cfg).unwrap();
         let wrong = wrong_in(&image, &empty, 10..30, 5..13);
         assert!(wrong <= 8, "{wrong} of 160 px under the van are not road");
     }
@@ -2023,7 +2166,7 @@ mod tests {
                 })
                 .collect();
             let mut image = empty.clone();
-            let n = restore_recurring(&mut image, &samples, &typical, &cfg);
+            let n = restore_recurring(&mut image, &samples, &typical, &cfg).unwrap();
             assert_eq!(n, 0, "waits at the end: {waits_at_the_end}");
             assert_eq!(image, empty);
         }
