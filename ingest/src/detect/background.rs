@@ -791,8 +791,10 @@ fn restore(
         let dist = |v: &[u8]| max_channel_gap(&[v[0] as f32, v[1] as f32, v[2] as f32], r);
         let alt = &second[p * 4..p * 4 + 3];
         let main = &image[p * 3..p * 3 + 3];
-        if dist(alt) < dist(main) - margin
-            && !(lum(main) > lum(alt) && encloses(samples, p, main, alt, cfg.differ_levels))
+        if ((dist(alt) < dist(main) - margin
+            && !(lum(main) > lum(alt) && encloses(samples, p, main, alt, cfg.differ_levels)))
+            || shadow_on_colour(main, alt))
+            && !shadow_on_colour(alt, main)
         {
             swap[p] = 255;
         }
@@ -832,6 +834,39 @@ fn restore(
     }
     Ok(put_back.pixels.len() + rim.len())
 }
+
+/// Whether `dark` is `bright` in a shadow, `bright` being a colour (a yellow centre
+/// line, not grey asphalt or a white marking): darker by one ratio in every channel
+/// that holds enough of the colour to tell. A vehicle waiting in a queue casts its
+/// shadow on the same marking cycle after cycle, so the shadowed marking can be the
+/// median; a shadow is never the empty road, and no vehicle is a marking's colour
+/// darkened evenly. (On grey the same test cannot tell a white vehicle from the asphalt
+/// under it.)
+fn shadow_on_colour(dark: &[u8], bright: &[u8]) -> bool {
+    let (lo, hi) = (
+        bright.iter().copied().min().unwrap_or(0),
+        bright.iter().copied().max().unwrap_or(0),
+    );
+    if hi - lo < SHADOW_MIN_CHROMA {
+        return false;
+    }
+    let r = lum(dark) / lum(bright).max(1.0);
+    (SHADOW_RATIO.0..=SHADOW_RATIO.1).contains(&r)
+        && dark.iter().zip(bright).all(|(&d, &b)| {
+            d <= b
+                && (b < SHADOW_MIN_CHANNEL
+                    || (d as f32 / b as f32 - r).abs() <= SHADOW_RATIO_SPREAD)
+        })
+}
+
+/// What `shadow_on_colour` takes for a coloured marking (channel spread, levels), a
+/// shadow's darkening (the share of the brightness left), how far one channel's share
+/// may stray from the whole colour's, and the channels too dark to measure it on
+/// (levels; they must only not be brighter in the shadow).
+const SHADOW_MIN_CHROMA: u8 = 60;
+const SHADOW_MIN_CHANNEL: u8 = 60;
+const SHADOW_RATIO: (f32, f32) = (0.3, 0.75);
+const SHADOW_RATIO_SPREAD: f32 = 0.12;
 
 /// How far around a pixel put back `restore` looks for the rim of its vehicle, px.
 const RIM_PX: usize = 6;
@@ -1985,6 +2020,49 @@ mod tests {
         );
         let line = wrong_in(&bg.image, &empty, 16..30, 20..21);
         assert!(line <= 1, "{line} of 14 px of the line are not the line");
+    }
+
+    #[test]
+    fn a_yellow_line_shadowed_by_queues_most_of_the_time_is_yellow() {
+        // A queue's vehicles shade a yellow centre line (rows 18-22) and the asphalt
+        // beside it in the first 15 and the last 10 of 40 samples: the shadowed line
+        // is the median, nearer the asphalt's colour than the line, and the line shows
+        // neither before nor after every shadow. A shadow is no marking's colour.
+        let yellow = [40, 150, 180];
+        let line = |f: &mut [u8]| paint(f, 0, 18, W, 23, yellow);
+        let (empty, samples) = samples_on(40, 15, line, |k, f| {
+            if !(15..30).contains(&k) {
+                for y in 10..30 {
+                    for x in 14..46 {
+                        let px = &mut f[(y * W + x) * 3..(y * W + x) * 3 + 3];
+                        px.iter_mut().for_each(|v| *v = (*v as f32 * 0.48) as u8);
+                    }
+                }
+            }
+        });
+        let bg = background_of(samples);
+        let wrong = wrong_in(&bg.image, &empty, 16..44, 18..23);
+        assert!(wrong <= 6, "{wrong} of 140 px of the line are not yellow");
+        let asphalt = wrong_in(&bg.image, &empty, 16..44, 11..17);
+        assert!(
+            asphalt <= 8,
+            "{asphalt} of 168 px of the asphalt are not asphalt"
+        );
+    }
+
+    #[test]
+    fn a_shadow_on_a_colour_is_told_from_a_vehicle() {
+        let yellow = [40, 150, 180];
+        let shade = |c: [u8; 3], r: f32| c.map(|v| (v as f32 * r) as u8);
+        assert!(shadow_on_colour(&shade(yellow, 0.5), &yellow));
+        assert!(!shadow_on_colour(&yellow, &shade(yellow, 0.5)));
+        // Grey says nothing: a white car over asphalt is asphalt "in a shadow" too.
+        assert!(!shadow_on_colour(&[88, 88, 88], &[200, 200, 200]));
+        // A dark car on the line is no even darkening of it.
+        assert!(!shadow_on_colour(&[70, 40, 30], &yellow));
+        assert!(!shadow_on_colour(&[60, 62, 64], &yellow));
+        // Nor is the asphalt beside a yellow taxi.
+        assert!(!shadow_on_colour(&[80, 80, 80], &[30, 200, 230]));
     }
 
     #[test]
