@@ -409,10 +409,12 @@ fn shadow_side(found: &[Detection], dark: &[u8], width: usize) -> Option<Vec2> {
     (n >= 200 && sum.norm() > 0.0).then(|| sum / sum.norm())
 }
 
-/// A blob: its box, its border points, and its contour while it is one piece.
+/// A blob: its box, its border points, their convex hull, and its contour while it is
+/// one piece.
 struct Blob {
     rect: BlobBox,
     points: Vec<Vec2>,
+    hull: Vector<Point>,
     contour: Option<Vector<Point>>,
 }
 
@@ -629,28 +631,39 @@ impl ClassicalDetector {
         let unchanged = unchanged_levels(gain, self.cfg.fg_levels as f32);
         let bg = &self.background;
         let mut tiles = Tiles::none(width, height);
+        let is_unchanged = |px: &[u8], bp: &[u8]| {
+            (0..3).all(|k| {
+                let (lo, hi) = unchanged[bp[k] as usize];
+                (lo..=hi).contains(&px[k])
+            })
+        };
         for y in (0..height).step_by(2) {
             let (row, coarse_row) = (y * width, (y / 2) * cw);
             for &(s, e) in &self.road_runs[self.road_rows[y]..self.road_rows[y + 1]] {
-                for x in (s - row + (s - row) % 2..e - row).step_by(2) {
-                    let p = row + x;
-                    if v[p] == 0 {
+                // The even pixels of the run, sliced once: the canvas's every second
+                // pixel and the coarse image's every pixel.
+                let x0 = s - row + (s - row) % 2;
+                let x1 = e - row;
+                if x0 >= x1 {
+                    continue;
+                }
+                let n = (x1 - x0).div_ceil(2);
+                let (p0, i0) = (row + x0, coarse_row + x0 / 2);
+                let valid = v[p0..p0 + 2 * n - 1].iter().step_by(2);
+                let frame = c[i0 * 3..(i0 + n) * 3].chunks_exact(3);
+                let back = bg[p0 * 3..(p0 + 2 * n - 1) * 3].chunks(6);
+                for (j, ((&ok, px), bp)) in valid.zip(frame).zip(back).enumerate() {
+                    if ok == 0 || is_unchanged(px, bp) {
                         continue;
                     }
-                    let i = (coarse_row + x / 2) * 3;
-                    let (px, bp) = (&c[i..i + 3], &bg[p * 3..p * 3 + 3]);
-                    if !(0..3).all(|k| {
-                        let (lo, hi) = unchanged[bp[k] as usize];
-                        (lo..=hi).contains(&px[k])
-                    }) {
-                        // The 5×5 square around it (what the opening reaches): the
-                        // tiles of its corners, within the canvas.
-                        for (dx, dy) in [(-2, -2), (2, -2), (-2, 2), (2, 2)] {
-                            tiles.mark(
-                                (x as i64 + dx).clamp(0, width as i64 - 1),
-                                (y as i64 + dy).clamp(0, height as i64 - 1),
-                            );
-                        }
+                    let x = x0 + 2 * j;
+                    // The 5×5 square around it (what the opening reaches): the
+                    // tiles of its corners, within the canvas.
+                    for (dx, dy) in [(-2, -2), (2, -2), (-2, 2), (2, 2)] {
+                        tiles.mark(
+                            (x as i64 + dx).clamp(0, width as i64 - 1),
+                            (y as i64 + dy).clamp(0, height as i64 - 1),
+                        );
                     }
                 }
             }
@@ -1219,9 +1232,12 @@ impl ClassicalDetector {
                 .iter()
                 .map(|p| Vec2::new(p.x as f64, p.y as f64))
                 .collect();
+            let mut hull = Vector::<Point>::new();
+            imgproc::convex_hull(&contour, &mut hull, false, true)?;
             blobs.push(Blob {
                 rect: blob_box(&contour)?,
                 points,
+                hull,
                 contour: Some(contour),
             });
         }
@@ -1269,27 +1285,24 @@ impl ClassicalDetector {
                     if (a.rect.center - b.rect.center).norm() > reach {
                         continue;
                     }
-                    let all: Vector<Point> = a
-                        .points
-                        .iter()
-                        .chain(&b.points)
-                        .map(|p| Point::new(p.x as i32, p.y as i32))
-                        .collect();
-                    let u = blob_box(&all)?;
+                    // The union's rectangle and extents are those of its hull: the
+                    // hull of the two hulls.
+                    let both: Vector<Point> = a.hull.iter().chain(b.hull.iter()).collect();
+                    let u = min_rect(&both)?;
                     if u.length * k > 13.0 || u.width * k > MAX_VEHICLE_WIDTH_M {
                         continue;
                     }
                     let along = unit(u.axis);
                     let across = Vec2::new(-along.y, along.x);
-                    let extent = |pts: &[Vec2], d: Vec2| {
+                    let extent = |pts: &Vector<Point>, d: Vec2| {
                         let (lo, hi) = pts
                             .iter()
-                            .map(|p| p.dot(&d))
+                            .map(|p| Vec2::new(p.x as f64, p.y as f64).dot(&d))
                             .fold((f64::MAX, f64::MIN), |(l, h), v| (l.min(v), h.max(v)));
                         hi - lo + 1.0
                     };
-                    let wide = extent(&a.points, across).max(extent(&b.points, across));
-                    let long = extent(&a.points, along) + extent(&b.points, along);
+                    let wide = extent(&a.hull, across).max(extent(&b.hull, across));
+                    let long = extent(&a.hull, along) + extent(&b.hull, along);
                     if u.width <= wide + 2.0 && u.length - long <= gap_px {
                         joined = Some((i, j, u));
                         break 'search;
@@ -1302,6 +1315,8 @@ impl ClassicalDetector {
             let b = blobs.swap_remove(j);
             let a = &mut blobs[i];
             a.points.extend(b.points);
+            let both: Vector<Point> = a.hull.iter().chain(b.hull.iter()).collect();
+            imgproc::convex_hull(&both, &mut a.hull, false, true)?;
             let area = a.rect.length * a.rect.width * a.rect.fill
                 + b.rect.length * b.rect.width * b.rect.fill;
             a.rect = BlobBox {
@@ -1485,6 +1500,17 @@ impl ClassicalDetector {
 /// The minimum-area rectangle of a set of pixel centres, grown by one pixel (half a
 /// pixel on each side: the centres lie inside the blob's edge).
 fn blob_box(points: &Vector<Point>) -> opencv::Result<BlobBox> {
+    let area = imgproc::contour_area(points, false)?.max(points.len() as f64);
+    let r = min_rect(points)?;
+    Ok(BlobBox {
+        fill: (area / (r.length * r.width)).min(1.0),
+        ..r
+    })
+}
+
+/// The minimum-area rectangle of a set of pixel centres, grown by one pixel, with no
+/// fill (1).
+fn min_rect(points: &Vector<Point>) -> opencv::Result<BlobBox> {
     let r = imgproc::min_area_rect(points)?;
     let (sw, sh) = (r.size.width as f64 + 1.0, r.size.height as f64 + 1.0);
     let a = (r.angle as f64).to_radians();
@@ -1493,13 +1519,12 @@ fn blob_box(points: &Vector<Point>) -> opencv::Result<BlobBox> {
     } else {
         (sh, sw, a + std::f64::consts::FRAC_PI_2)
     };
-    let area = imgproc::contour_area(points, false)?.max(points.len() as f64);
     Ok(BlobBox {
         center: Vec2::new(r.center.x as f64, r.center.y as f64),
         axis,
         length,
         width,
-        fill: (area / (length * width)).min(1.0),
+        fill: 1.0,
     })
 }
 
@@ -1536,12 +1561,13 @@ fn necks(profile: &[u32], min_piece: usize) -> Vec<usize> {
 /// The border points of a blob that lie within 2 px of the frame's border (of `valid`).
 fn border_contact(points: &[Vec2], valid: &Mat) -> opencv::Result<Vec<Vec2>> {
     let (w, h) = (valid.cols(), valid.rows());
+    let v = valid.data_bytes()?;
     let mut out = Vec::new();
     for p in points {
         let (x, y) = (p.x as i32, p.y as i32);
         for (dx, dy) in [(-2, 0), (2, 0), (0, -2), (0, 2)] {
             let (nx, ny) = (x + dx, y + dy);
-            if nx < 0 || ny < 0 || nx >= w || ny >= h || *valid.at_2d::<u8>(ny, nx)? == 0 {
+            if nx < 0 || ny < 0 || nx >= w || ny >= h || v[(ny * w + nx) as usize] == 0 {
                 out.push(*p);
                 break;
             }
