@@ -83,11 +83,14 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[i]
 }
 
+/// Decoding passes that [`decode_fps`] makes.
+pub const DECODE_PASSES: u32 = 2;
+
 /// Decode-only throughput of the file, frames/s: the best of two passes, so that a cold
 /// file cache does not flatter the methods measured against it.
 pub fn decode_fps(video: &Path) -> Result<f64> {
     let mut best: f64 = 0.0;
-    for _ in 0..2 {
+    for _ in 0..DECODE_PASSES {
         let t = Instant::now();
         let mut src = FrameSource::open(video)?;
         while src.next_bgr()?.is_some() {}
