@@ -178,6 +178,7 @@ async fn one(
         data_dir: opts.run.data_dir.clone(),
         detector: opts.run.detector.clone(),
         whole_frame: opts.run.whole_frame,
+        second_look: opts.run.second_look,
     };
     let config = serde_json::json!({
         "site": site.as_ref().map(|p| p.display().to_string()),

@@ -88,6 +88,11 @@ enum Command {
         db: PathBuf,
         #[arg(long, default_value = "data")]
         data_dir: PathBuf,
+        /// After tracking, build the background again without the tracked vehicles and
+        /// detect and track every frame again: better where vehicles wait cycle after
+        /// cycle (recordings of a minute or more), at about 1.6 times the time.
+        #[arg(long)]
+        second_look: bool,
         #[command(flatten)]
         detector: DetectorArgs,
     },
@@ -110,6 +115,11 @@ enum Command {
         /// Try the videos that failed before again.
         #[arg(long)]
         retry_failed: bool,
+        /// After tracking, build the background again without the tracked vehicles and
+        /// detect and track every frame again: better where vehicles wait cycle after
+        /// cycle (recordings of a minute or more), at about 1.6 times the time.
+        #[arg(long)]
+        second_look: bool,
         #[command(flatten)]
         detector: DetectorArgs,
     },
@@ -295,6 +305,9 @@ enum BenchStage {
         /// Without the classical detector's half-resolution search (its baseline).
         #[arg(long)]
         whole_frame: bool,
+        /// With the second look of `run --second-look`.
+        #[arg(long)]
+        second_look: bool,
         #[command(flatten)]
         detector: DetectorArgs,
     },
@@ -610,6 +623,7 @@ fn run(cli: Cli) -> Result<()> {
             m_per_px,
             db,
             data_dir,
+            second_look,
             detector,
         } => {
             let opts = worker::RunOptions {
@@ -619,6 +633,7 @@ fn run(cli: Cli) -> Result<()> {
                 data_dir,
                 detector: detector.choice()?,
                 whole_frame: false,
+                second_look,
             };
             let rt = tokio::runtime::Builder::new_current_thread()
                 .enable_all()
@@ -658,6 +673,7 @@ fn run(cli: Cli) -> Result<()> {
             db,
             data_dir,
             retry_failed,
+            second_look,
             detector,
         } => {
             let opts = batch::BatchOptions {
@@ -670,6 +686,7 @@ fn run(cli: Cli) -> Result<()> {
                     data_dir,
                     detector: detector.choice()?,
                     whole_frame: false,
+                    second_look,
                 },
             };
             let rt = tokio::runtime::Builder::new_multi_thread()
@@ -730,11 +747,16 @@ fn run(cli: Cli) -> Result<()> {
                     truth,
                     json,
                     whole_frame,
+                    second_look,
                     detector,
                 },
         } => {
-            let report =
-                urbanflow_ingest::pipeline_bench::run(&truth, detector.choice()?, whole_frame)?;
+            let report = urbanflow_ingest::pipeline_bench::run(
+                &truth,
+                detector.choice()?,
+                whole_frame,
+                second_look,
+            )?;
             print_report(
                 json,
                 &report,

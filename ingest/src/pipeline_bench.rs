@@ -30,7 +30,9 @@ pub struct PipelineReport {
     /// What [`TARGET_RATIO`] allows on this machine's cores: the CPU time of a pipeline
     /// running at that ratio with every core busy, s.
     pub cpu_budget_s: f64,
-    /// The pipeline's CPU time beside its two decoding passes, s, and what the budget
+    /// Decoding passes the pipeline makes (two; three with the second look).
+    pub decoding_passes: u32,
+    /// The pipeline's CPU time beside its decoding passes, s, and what the budget
     /// leaves for it.
     pub beside_decoding_cpu_s: f64,
     pub beside_decoding_budget_s: f64,
@@ -55,6 +57,7 @@ pub fn run(
     truth_dir: &Path,
     detector: DetectorChoice,
     whole_frame: bool,
+    second_look: bool,
 ) -> Result<PipelineReport> {
     let truth = urbanflow::truth::Truth::read(truth_dir)?;
     let video = TruthPaths::new(truth_dir).video();
@@ -72,6 +75,7 @@ pub fn run(
         data_dir: tmp.clone(),
         detector,
         whole_frame,
+        second_look,
     };
     let t = Instant::now();
     let sha = worker::sha256_file(&video)?;
@@ -94,8 +98,9 @@ pub fn run(
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
     let cpu_budget_s = frames as f64 / (TARGET_RATIO * decode) * cores;
     // The stages that decode: stabilization (with the background's samples) and
-    // detection, one pass each.
-    let decoding_s = 2.0 * decode_pass_cpu_s;
+    // detection, one pass each (and the second look's detection, when asked).
+    let passes = if second_look { 3 } else { 2 };
+    let decoding_s = passes as f64 * decode_pass_cpu_s;
     let pipeline_cpu_s: f64 = stage_cpu_s.iter().map(|(_, s)| s).sum();
     Ok(PipelineReport {
         frames,
@@ -108,6 +113,7 @@ pub fn run(
             .collect(),
         stage_cpu_s,
         decode_pass_cpu_s,
+        decoding_passes: passes,
         cpu_budget_s,
         beside_decoding_cpu_s: pipeline_cpu_s - decoding_s,
         beside_decoding_budget_s: cpu_budget_s - decoding_s,
@@ -134,10 +140,11 @@ pub fn format_table(r: &PipelineReport) -> String {
         s.push_str(&format!("{:<16} {:>7.2} {:>7}\n", k, v, cpu));
     }
     s.push_str(&format!(
-        "CPU at {TARGET_RATIO}x on every core: {:.1} s; two decoding passes {:.1} s; \
+        "CPU at {TARGET_RATIO}x on every core: {:.1} s; {} decoding passes {:.1} s; \
          the rest {:.1} s against the {:.1} s left\n",
         r.cpu_budget_s,
-        2.0 * r.decode_pass_cpu_s,
+        r.decoding_passes,
+        r.decoding_passes as f64 * r.decode_pass_cpu_s,
         r.beside_decoding_cpu_s,
         r.beside_decoding_budget_s
     ));

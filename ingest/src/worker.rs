@@ -31,6 +31,10 @@ pub struct RunOptions {
     /// The classical detector tests every road pixel of every frame, without its
     /// half-resolution search (the same detections, slower: that search's baseline).
     pub whole_frame: bool,
+    /// After tracking, the background is built again without the tracked vehicles and
+    /// every frame is detected and tracked again ([`detect::second_look`]): better on
+    /// long recordings where vehicles wait cycle after cycle, at about 1.6 times the time.
+    pub second_look: bool,
 }
 
 /// What one run made.
@@ -116,39 +120,26 @@ pub fn process(
     let mut dopts = DetectOptions::new(m_per_px);
     dopts.detector = opts.detector.clone();
     dopts.classical.coarse_search = !opts.whole_frame;
-    let run = detect::detect_video(video, &dopts, progress)?;
+    dopts.keep_samples = opts.second_look;
+    let mut run = detect::detect_video(video, &dopts, progress)?;
     let info = crate::video::FrameSource::open(video)?.info;
     let n_frames = run.stabilization.alignments.len() as u32;
     let fps = info.fps;
     let t1 = Instant::now();
     let cfg = TrackingConfig::default();
-    let (site, mut tracked) = match site_file {
-        Some(site) => {
-            let tracked = track_detections(&run.detections, &site.world(), fps, n_frames, &cfg);
-            (site, tracked)
-        }
-        None => {
-            let provisional = WorldFromRef {
-                m_per_px,
-                center_ref_px: Vec2::new(info.width as f64 / 2.0, info.height as f64 / 2.0),
-            };
-            let mut tracked = track_detections(&run.detections, &provisional, fps, n_frames, &cfg);
-            let name = video
-                .file_stem()
-                .map(|s| s.to_string_lossy().to_string())
-                .unwrap_or_else(|| "site".into());
-            let mut site = infer_site(&tracked.tracks, &tracked.points, &provisional, &name);
-            site.validate(&format!("inferred from {}", video.display()))
-                .context("the site could not be inferred from the tracks (too little traffic?); give a site file with --site")?;
-            if let Some(k) = scale_from_lanes(&site) {
-                site.notes.push(format!(
-                    "scale {m_per_px} m/px given; 3.5 m lanes would imply {k:.4} m/px"
-                ));
-            }
-            reframe(&mut tracked.points, &provisional, &site.world());
-            (site, tracked)
-        }
-    };
+    let (mut site, mut tracked) =
+        track_and_site(&run, site_file.clone(), m_per_px, video, fps, &cfg)?;
+    if opts.second_look {
+        let frames = run
+            .kept
+            .as_ref()
+            .map(|k| k.frames.clone())
+            .unwrap_or_default();
+        let footprints = vehicle_footprints(&site, &tracked, &frames, n_frames, &info);
+        let vehicles = |f: u32| footprints.get(&f).cloned().unwrap_or_default();
+        detect::second_look(video, &mut run, &vehicles, &dopts, progress)?;
+        (site, tracked) = track_and_site(&run, site_file, m_per_px, video, fps, &cfg)?;
+    }
     locate_points(&site, &mut tracked.points);
     label_tracks(&site, &mut tracked.tracks, &tracked.points);
     let pairs = find_pairs(&site, &tracked.tracks, &tracked.points, fps);
@@ -157,6 +148,7 @@ pub fn process(
     let config = serde_json::json!({
         "detector": dopts.detector.name(),
         "half_resolution_search": dopts.classical.coarse_search,
+        "second_look": opts.second_look,
         "stabilization": { "method": format!("{:?}", dopts.method), "downsample": dopts.downsample },
         "m_per_px": m_per_px,
         "site": if opts.site.is_some() { "file" } else { "inferred" },
@@ -204,24 +196,159 @@ pub fn process(
     Ok(Processed {
         recording: rec,
         staging,
-        timings: vec![
-            ("stabilize", run.times.stabilize_s),
-            ("background", run.times.background_s),
-            ("detect", run.times.detect_s),
-            ("track_and_label", t_label),
-            ("stage_files", t2.elapsed().as_secs_f64()),
-        ],
+        timings: {
+            let mut t = vec![
+                ("stabilize", run.times.stabilize_s),
+                ("background", run.times.background_s),
+                ("detect", run.times.detect_s),
+            ];
+            if opts.second_look {
+                t.push(("second_look", run.times.second_look_s));
+            }
+            t.extend([
+                ("track_and_label", t_label),
+                ("stage_files", t2.elapsed().as_secs_f64()),
+            ]);
+            t
+        },
         cores: {
             let t = &run.times;
             let per = |cpu: f64, wall: f64| if wall > 0.0 { cpu / wall } else { 0.0 };
-            vec![
+            let mut c = vec![
                 ("stabilize", per(t.stabilize_cpu_s, t.stabilize_s)),
                 ("background", per(t.background_cpu_s, t.background_s)),
                 ("detect", per(t.detect_cpu_s, t.detect_s)),
-            ]
+            ];
+            if opts.second_look {
+                c.push(("second_look", per(t.second_look_cpu_s, t.second_look_s)));
+            }
+            c
         },
         site_notes: site.notes.clone(),
     })
+}
+
+/// The tracks of a run's detections and the site they lie in: the site file's, or one
+/// inferred from the tracks (which are then moved into its frame).
+fn track_and_site(
+    run: &detect::VideoDetections,
+    site_file: Option<SiteModel>,
+    m_per_px: f64,
+    video: &Path,
+    fps: f64,
+    cfg: &TrackingConfig,
+) -> Result<(SiteModel, urbanflow::tracking::pipeline::Tracked)> {
+    let n_frames = run.stabilization.alignments.len() as u32;
+    Ok(match site_file {
+        Some(site) => {
+            let tracked = track_detections(&run.detections, &site.world(), fps, n_frames, cfg);
+            (site, tracked)
+        }
+        None => {
+            let (w, h) = (run.stabilization.width, run.stabilization.height);
+            let provisional = WorldFromRef {
+                m_per_px,
+                center_ref_px: Vec2::new(w as f64 / 2.0, h as f64 / 2.0),
+            };
+            let mut tracked = track_detections(&run.detections, &provisional, fps, n_frames, cfg);
+            let name = video
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_else(|| "site".into());
+            let mut site = infer_site(&tracked.tracks, &tracked.points, &provisional, &name);
+            site.validate(&format!("inferred from {}", video.display()))
+                .context("the site could not be inferred from the tracks (too little traffic?); give a site file with --site")?;
+            if let Some(k) = scale_from_lanes(&site) {
+                site.notes.push(format!(
+                    "scale {m_per_px} m/px given; 3.5 m lanes would imply {k:.4} m/px"
+                ));
+            }
+            reframe(&mut tracked.points, &provisional, &site.world());
+            (site, tracked)
+        }
+    })
+}
+
+/// Around each tracked vehicle, what its body and shadow cover, m on each side.
+const FOOTPRINT_MARGIN_M: f64 = 1.5;
+
+/// Below this speed a track's end is a vehicle standing.
+const STANDING_MPS: f64 = 0.5;
+
+/// A track whose points all lie this close to its first one never moved, m.
+const STATIC_SPAN_M: f64 = 2.0;
+
+/// The tracked vehicles' footprints (boxes grown by [`FOOTPRINT_MARGIN_M`], reference
+/// pixels) in each of `frames`. A track that never moved ([`STATIC_SPAN_M`]) is left
+/// out: a ghost of the first background (the road showing where it held a vehicle that
+/// left) or something that stood all along, the background either way. A track that
+/// ends standing well inside the picture is a vehicle the first background took in once
+/// it had stopped: its last footprint is kept to the last frame.
+fn vehicle_footprints(
+    site: &SiteModel,
+    tracked: &urbanflow::tracking::pipeline::Tracked,
+    frames: &[u32],
+    n_frames: u32,
+    info: &crate::video::VideoInfo,
+) -> std::collections::HashMap<u32, Vec<Vec<Vec2>>> {
+    use std::collections::{HashMap, HashSet};
+    let world = site.world();
+    let wanted: HashSet<u32> = frames.iter().copied().collect();
+    let size: HashMap<_, _> = tracked
+        .tracks
+        .iter()
+        .map(|t| (t.track_id, (t.length_m, t.width_m)))
+        .collect();
+    let footprint = |p: &urbanflow::dataset::TrackPoint| -> Option<Vec<Vec2>> {
+        let (l, w) = size.get(&p.track_id)?;
+        let grow = 2.0 * FOOTPRINT_MARGIN_M;
+        let corners = urbanflow::geometry::box_corners(
+            Vec2::new(p.x_m, p.y_m),
+            p.heading_rad,
+            l + grow,
+            w + grow,
+        );
+        Some(corners.iter().map(|&c| world.ref_from_world(c)).collect())
+    };
+    // Each track's first and last point, and whether it moved.
+    let mut ends: HashMap<_, (usize, usize, bool)> = HashMap::new();
+    for (i, p) in tracked.points.iter().enumerate() {
+        let e = ends.entry(p.track_id).or_insert((i, i, false));
+        let first = &tracked.points[e.0];
+        e.2 |= (p.x_m - first.x_m).hypot(p.y_m - first.y_m) > STATIC_SPAN_M;
+        if p.frame > tracked.points[e.1].frame {
+            e.1 = i;
+        }
+    }
+    let mut out: HashMap<u32, Vec<Vec<Vec2>>> = HashMap::new();
+    for p in tracked.points.iter().filter(|p| wanted.contains(&p.frame)) {
+        if !ends.get(&p.track_id).is_some_and(|e| e.2) {
+            continue;
+        }
+        if let Some(f) = footprint(p) {
+            out.entry(p.frame).or_default().push(f);
+        }
+    }
+    let inside_px = (8.0 / site.m_per_px).max(1.0);
+    let inside = |poly: &[Vec2]| {
+        poly.iter().all(|c| {
+            c.x >= inside_px
+                && c.y >= inside_px
+                && c.x <= info.width as f64 - inside_px
+                && c.y <= info.height as f64 - inside_px
+        })
+    };
+    let standing = |p: &urbanflow::dataset::TrackPoint| p.vx_mps.hypot(p.vy_mps) < STANDING_MPS;
+    for (_, last, moved) in ends.into_values() {
+        let end = &tracked.points[last];
+        let Some(f) = footprint(end).filter(|f| moved && standing(end) && inside(f)) else {
+            continue;
+        };
+        for &g in frames.iter().filter(|&&g| g > end.frame && g < n_frames) {
+            out.entry(g).or_default().push(f.clone());
+        }
+    }
+    out
 }
 
 /// Stores a processed video (one transaction) and moves its files to

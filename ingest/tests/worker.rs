@@ -279,8 +279,10 @@ fn the_pipeline_bench_accounts_for_the_time_and_the_cpu_of_its_stages() {
         dir.path(),
         urbanflow_ingest::detect::DetectorChoice::Classical,
         false,
+        false,
     )
     .unwrap();
+    assert_eq!(r.decoding_passes, 2);
     assert_eq!(r.frames, truth.meta.n_frames);
     assert!((r.ratio - r.pipeline_fps / r.decode_only_fps).abs() < 1e-12);
     let shares: f64 = r.stage_shares.iter().map(|(_, s)| s).sum();
@@ -298,4 +300,63 @@ fn the_pipeline_bench_accounts_for_the_time_and_the_cpu_of_its_stages() {
     assert!(r.decode_pass_cpu_s > 0.0 && r.cpu_budget_s > 0.0);
     let table = urbanflow_ingest::pipeline_bench::format_table(&r);
     assert!(table.contains("CPU at 0.3x on every core"), "{table}");
+}
+
+/// `run` (with `extra` flags) of the clip in `dir` into `dir/NAME`, then `eval --json`.
+async fn run_and_eval(dir: &std::path::Path, name: &str, extra: &[&str]) -> serde_json::Value {
+    let (db, data) = (dir.join(name).join("u.db"), dir.join(name));
+    let mut args: Vec<std::ffi::OsString> = vec![
+        dir.join("video.mp4").into(),
+        "--site".into(),
+        dir.join("site.json").into(),
+        "--db".into(),
+        db.clone().into(),
+        "--data-dir".into(),
+        data.clone().into(),
+    ];
+    args.extend(extra.iter().map(|&a| a.into()));
+    let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+    let out = run(&refs);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let store = Store::open_read_only(&db).await.unwrap();
+    let rec = store
+        .read_recording(urbanflow::types::RecordingId(1))
+        .await
+        .unwrap();
+    store.close().await;
+    let out = Command::new(env!("CARGO_BIN_EXE_urbanflow-ingest"))
+        .args(["eval", "--json", "--recording", "1", "--truth"])
+        .arg(dir)
+        .arg("--db")
+        .arg(&db)
+        .arg("--data-dir")
+        .arg(&data)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let mut j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    j["config"] = rec.meta.config.clone();
+    j
+}
+
+#[tokio::test]
+async fn a_second_look_keeps_what_the_first_found_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    synth(dir.path(), "tee", 3, 6.0);
+    let first = run_and_eval(dir.path(), "first", &[]).await;
+    let second = run_and_eval(dir.path(), "second", &["--second-look"]).await;
+    assert_eq!(first["config"]["second_look"], false);
+    assert_eq!(second["config"]["second_look"], true);
+    // (Vehicles that stand through all 6 s are the background to both.)
+    for k in ["precision", "recall"] {
+        let (a, b) = (
+            first["detection"][k].as_f64().unwrap(),
+            second["detection"][k].as_f64().unwrap(),
+        );
+        assert!(b >= a - 0.01, "{k}: {a} then {b}");
+    }
 }

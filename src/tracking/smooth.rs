@@ -5,7 +5,7 @@
 //! the whole boxes the track took. Frames without a detection are filled by the smoother
 //! and flagged as interpolated.
 
-use super::kalman::CvModel;
+use super::kalman::{CvModel, Gaussian};
 use crate::dataset::{Track, TrackPoint};
 use crate::geometry::wrap_angle;
 use crate::stats::median;
@@ -29,6 +29,11 @@ pub struct SmoothConfig {
     /// half the difference; weighted more than that, such boxes barely pull the track).
     /// A box cut by the frame's border counts by the length it was completed to.
     pub misfit_sd_per_m: f64,
+    /// A gap unseen longer than this is bridged at constant velocity between the
+    /// stretches on either side, each smoothed on its own, s: over tens of seconds
+    /// unseen (a vehicle that stood in the background) the motion model's bends would
+    /// carry the track far from both ends and back.
+    pub max_smoothed_gap_s: f64,
 }
 
 impl Default for SmoothConfig {
@@ -41,6 +46,7 @@ impl Default for SmoothConfig {
             heading_min_mps: 1.5,
             accel_half_window_s: 0.4,
             misfit_sd_per_m: 2.0,
+            max_smoothed_gap_s: 3.0,
         }
     }
 }
@@ -101,7 +107,7 @@ pub fn smooth_track(
             })
         })
         .collect();
-    let states = cfg.model.filter_smooth_sd(&t, &z, 15.0);
+    let states = smooth_stretches(&cfg.model, &t, &z, cfg.max_smoothed_gap_s);
 
     let n = all.len();
     let half = ((cfg.accel_half_window_s * fps).round() as usize).max(1);
@@ -164,6 +170,60 @@ pub fn smooth_track(
         })
         .collect();
     Some((track, points))
+}
+
+/// The smoothed states of a track's frames (times `t`, s; measurements `z`), its
+/// stretches between gaps longer than `max_gap_s` smoothed each on its own, the frames
+/// of those gaps on the line from the end of one stretch to the start of the next at
+/// the constant velocity that joins them.
+fn smooth_stretches(
+    model: &CvModel,
+    t: &[f64],
+    z: &[Option<(Vector2<f64>, f64)>],
+    max_gap_s: f64,
+) -> Vec<Gaussian> {
+    let n = t.len();
+    // (first, last) measured frame of each stretch.
+    let mut stretches: Vec<(usize, usize)> = Vec::new();
+    for i in (0..n).filter(|&i| z[i].is_some()) {
+        match stretches.last_mut() {
+            Some(s) if t[i] - t[s.1] <= max_gap_s => s.1 = i,
+            _ => stretches.push((i, i)),
+        }
+    }
+    if stretches.len() <= 1 {
+        return model.filter_smooth_sd(t, z, 15.0);
+    }
+    let last = stretches.len() - 1;
+    let mut out: Vec<Option<Gaussian>> = vec![None; n];
+    for (k, &(a, b)) in stretches.iter().enumerate() {
+        // The frames before the first sighting and after the last go with their stretch.
+        let (a, b) = (
+            if k == 0 { 0 } else { a },
+            if k == last { n - 1 } else { b },
+        );
+        for (i, g) in model
+            .filter_smooth_sd(&t[a..=b], &z[a..=b], 15.0)
+            .into_iter()
+            .enumerate()
+        {
+            out[a + i] = Some(g);
+        }
+    }
+    for w in stretches.windows(2) {
+        let (end, start) = (w[0].1, w[1].0);
+        let (ga, gb) = (out[end].expect("smoothed"), out[start].expect("smoothed"));
+        let dt = t[start] - t[end];
+        let v = (gb.x.fixed_rows::<2>(0) - ga.x.fixed_rows::<2>(0)) / dt;
+        for i in end + 1..start {
+            let p = ga.x.fixed_rows::<2>(0) + v * (t[i] - t[end]);
+            out[i] = Some(Gaussian {
+                x: nalgebra::Vector4::new(p.x, p.y, v.x, v.y),
+                p: ga.p,
+            });
+        }
+    }
+    out.into_iter().map(|g| g.expect("every frame")).collect()
 }
 
 /// Where the traffic goes: the mean direction of travel of moving vehicles on a grid of
@@ -400,6 +460,31 @@ pub(super) mod tests {
             score: 0.9,
             whole: true,
             axis_rad: Some(0.0),
+        }
+    }
+
+    #[test]
+    fn a_vehicle_unseen_for_a_minute_stays_between_where_it_was_lost_and_found() {
+        let fps = 30.0;
+        let mut rng = SimRng::new(8);
+        // Creeps at 2 m/s for 3 s, then unseen for 50 s (it stood in the background),
+        // seen again 2 m on, standing.
+        let frames: Vec<(u32, Option<TrackObservation>)> = (0..1650u32)
+            .map(|f| {
+                let y = 2.0 * (f.min(90) as f64) / fps;
+                let o = match f {
+                    0..90 => Some(ob(rng.gauss(0.0, 0.2), y + rng.gauss(0.0, 0.2), 4.5)),
+                    1590.. => Some(ob(rng.gauss(0.0, 0.2), 8.0 + rng.gauss(0.0, 0.2), 4.5)),
+                    _ => None,
+                };
+                (f, o)
+            })
+            .collect();
+        let (_, pts) = smooth_track(TrackId(4), &frames, fps, &SmoothConfig::default(), None)
+            .expect("a track");
+        for p in &pts[90..1590] {
+            assert!(p.interpolated);
+            assert!(p.x_m.abs() < 0.5 && p.y_m > 5.0 && p.y_m < 8.5, "{p:?}");
         }
     }
 

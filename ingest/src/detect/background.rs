@@ -109,6 +109,8 @@ pub struct BackgroundBuilder {
     width: usize,
     height: usize,
     samples: Vec<Sample>,
+    /// The frame each sample was taken from.
+    frames: Vec<u32>,
 }
 
 /// A sample as it was handed over: the canvas it goes onto is known only at the end of
@@ -154,6 +156,7 @@ impl BackgroundBuilder {
             width,
             height,
             samples: Vec::new(),
+            frames: Vec::new(),
         }
     }
 
@@ -183,17 +186,25 @@ impl BackgroundBuilder {
         self.samples.is_empty()
     }
 
-    /// Adds a frame (BGR, its own pixels) that `ref_from_frame` places in the reference
-    /// frame; it is warped onto the canvas when the background is built.
-    pub fn add(&mut self, frame_bgr: &Mat, ref_from_frame: &Homography) -> opencv::Result<()> {
+    /// Adds frame `frame` (BGR, its own pixels) that `ref_from_frame` places in the
+    /// reference frame; it is warped onto the canvas when the background is built.
+    pub fn add(
+        &mut self,
+        frame: u32,
+        frame_bgr: &Mat,
+        ref_from_frame: &Homography,
+    ) -> opencv::Result<()> {
         self.samples
             .push(Sample::Frame(frame_bgr.try_clone()?, *ref_from_frame));
+        self.frames.push(frame);
         Ok(())
     }
 
-    /// Adds a sample already in the reference frame (BGR, `(0, 0, 0)` = no data).
+    /// Adds a sample already in the reference frame (BGR, `(0, 0, 0)` = no data); the
+    /// samples so added are frames 0, 1, 2… in their order.
     pub fn add_reference_pixels(&mut self, bgr: Vec<u8>) {
         assert_eq!(bgr.len(), self.width * self.height * 3);
+        self.frames.push(self.samples.len() as u32);
         self.samples.push(Sample::Reference(bgr));
     }
 
@@ -204,7 +215,17 @@ impl BackgroundBuilder {
     }
 
     /// The background on `canvas` (grown from this builder's reference frame).
-    pub fn build_on(mut self, canvas: Canvas) -> opencv::Result<Background> {
+    pub fn build_on(self, canvas: Canvas) -> opencv::Result<Background> {
+        Ok(self.build_keeping(canvas, false)?.0)
+    }
+
+    /// The background on `canvas`, and its samples on the canvas when `keep` (to build
+    /// it again with the vehicles found in them left out: [`KeptSamples::rebuild`]).
+    pub fn build_keeping(
+        mut self,
+        canvas: Canvas,
+        keep: bool,
+    ) -> opencv::Result<(Background, Option<KeptSamples>)> {
         assert_eq!(
             (canvas.ref_width, canvas.ref_height),
             (self.width, self.height),
@@ -230,93 +251,219 @@ impl BackgroundBuilder {
         });
         let mut samples = first?;
         samples.extend(second?);
-        self.build_from(samples, canvas)
+        let background = build_from(&self.cfg, &mut samples, canvas, None)?;
+        let kept = keep.then(|| KeptSamples {
+            frames: std::mem::take(&mut self.frames),
+            pixels: samples,
+            canvas,
+            cfg: self.cfg.clone(),
+        });
+        Ok((background, kept))
     }
+}
 
-    fn build_from(self, mut samples: Vec<Vec<u8>>, canvas: Canvas) -> opencv::Result<Background> {
-        let (w, h) = (canvas.width, canvas.height);
-        normalise_gains(&mut samples, &canvas.reference_grid(37));
-        let (mut image, alt) = stable_states(&samples, w * h, &self.cfg);
-        let ambiguous = open_mask(&alt, w, h, self.cfg.ambiguity_open_px)?;
-        let local = local_mean(&image, &ambiguous, w, h, self.cfg.road_window_px)?;
-        // The typical road colour from where traffic drove (pixels that changed in two
-        // samples or more): trees, roofs, kerbs and grass around a lane never change.
-        let (changed, _) = counts(&samples, &image, self.cfg.differ_levels);
-        let never_driven: Vec<u8> = changed
-            .iter()
-            .map(|&n| if n < 2 { 255 } else { 0 })
-            .collect();
-        drop(changed);
-        let not_road: Vec<u8> = ambiguous
-            .iter()
-            .zip(&never_driven)
-            .map(|(&a, &n)| a | n)
-            .collect();
-        let window = self.cfg.recur.window_px;
-        let mut typical = local_median(&image, &not_road, w, h, window, 16);
-        drop(not_road);
-        // Where no traffic drove near, the unambiguous pixels around.
-        if typical.cells.iter().any(Option::is_none) {
-            let all = local_median(&image, &ambiguous, w, h, window, 64);
-            for (t, a) in typical.cells.iter_mut().zip(all.cells) {
-                if t.is_none() {
-                    *t = a;
+/// A background's samples on its canvas (BGR, `(0, 0, 0)` = no data), kept for a
+/// second look.
+pub struct KeptSamples {
+    /// The frame each sample was taken from.
+    pub frames: Vec<u32>,
+    pixels: Vec<Vec<u8>>,
+    canvas: Canvas,
+    cfg: BackgroundConfig,
+}
+
+/// Which pixels of a background built again without the vehicles replace the first
+/// background's ([`KeptSamples::rebuild`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RebuildConfig {
+    /// Seen in fewer samples than this (once the vehicles are out), a pixel keeps the
+    /// first background's value...
+    pub min_seen: u16,
+    /// ...and in fewer than this, it takes the new value only where that is the road
+    /// (within `road_levels` of the typical road colour, any channel) and the first
+    /// one was not: a few samples show the road that a queue hid, or the shadows and
+    /// edges of what drove by untracked.
+    pub sure_seen: u16,
+    pub road_levels: f32,
+}
+
+impl Default for RebuildConfig {
+    fn default() -> Self {
+        RebuildConfig {
+            min_seen: 3,
+            sure_seen: 8,
+            road_levels: 30.0,
+        }
+    }
+}
+
+impl KeptSamples {
+    /// The background built again with the vehicles of each sample left out:
+    /// `vehicles(frame)` gives the polygons (canvas pixels, convex) where vehicles stood
+    /// in that frame; their pixels count as not seen. A vehicle that waited in the
+    /// first background's samples for most of the recording is then gone from it
+    /// wherever the road was seen around it. Where too few samples are left (`cfg`),
+    /// `first`'s pixel stays (and its local road colour); its typical road colour and
+    /// traffic counts stay everywhere (where traffic drove is what the samples showed
+    /// before their vehicles were left out; the road mask is built from it).
+    pub fn rebuild(
+        mut self,
+        vehicles: &dyn Fn(u32) -> Vec<Vec<Vec2>>,
+        first: &Background,
+        cfg: &RebuildConfig,
+    ) -> opencv::Result<Background> {
+        let (w, h) = (self.canvas.width, self.canvas.height);
+        assert_eq!((first.width, first.height), (w, h), "the same canvas");
+        let size = Size::new(w as i32, h as i32);
+        for (pixels, &frame) in self.pixels.iter_mut().zip(&self.frames) {
+            let polys = vehicles(frame);
+            if polys.is_empty() {
+                continue;
+            }
+            let mut mask = Mat::new_size_with_default(size, core::CV_8UC1, Scalar::all(0.0))?;
+            for poly in polys {
+                let pts: Vector<Point> = poly
+                    .iter()
+                    .map(|p| Point::new(p.x.round() as i32, p.y.round() as i32))
+                    .collect();
+                imgproc::fill_convex_poly(&mut mask, &pts, Scalar::all(255.0), imgproc::LINE_8, 0)?;
+            }
+            for (px, &m) in pixels.chunks_exact_mut(3).zip(mask.data_bytes()?) {
+                if m != 0 {
+                    px.fill(0);
                 }
             }
         }
-        // The road's colour for the repair, from the samples themselves: a vehicle that
-        // stood long enough to be in the background around a pixel pulls the typical
-        // colour above (medians of the background), but not the colour seen most often
-        // there (the typical one where too little was driven around to tell). The
-        // detector keeps the typical one: its standing vehicles are found where the
-        // background is far from it.
-        let mut road_mode = local_road_mode(&samples, &never_driven, w, h, window, 16);
-        drop(never_driven);
-        for (m, t) in road_mode.cells.iter_mut().zip(&typical.cells) {
-            if m.is_none() {
-                *m = *t;
+        let mut b = build_from(
+            &self.cfg,
+            &mut self.pixels,
+            self.canvas,
+            Some(&first.foreground_counts),
+        )?;
+        let road = |px: &[u8], t: &[u8]| {
+            t != [0, 0, 0]
+                && px
+                    .iter()
+                    .zip(t)
+                    .all(|(&a, &b)| (a as f32 - b as f32).abs() <= cfg.road_levels)
+        };
+        for p in 0..w * h {
+            let at = p * 3..p * 3 + 3;
+            let seen = b.valid_counts[p];
+            let typical = &first.road_typical[at.clone()];
+            // Few samples left: the new value only where it shows the road the first
+            // one did not.
+            let reveals_road =
+                road(&b.image[at.clone()], typical) && !road(&first.image[at.clone()], typical);
+            let keep_first = seen < cfg.min_seen || (seen < cfg.sure_seen && !reveals_road);
+            if keep_first {
+                b.image[at.clone()].copy_from_slice(&first.image[at.clone()]);
+                b.road_colour[at.clone()].copy_from_slice(&first.road_colour[at]);
             }
         }
-        let pixels_restored = restore(
-            &mut image, &alt, &ambiguous, &local, &road_mode, &samples, &self.cfg, h,
-        )? + restore_recurring(&mut image, &samples, &road_mode, &self.cfg)?;
-        drop(road_mode);
-        let road_typical = typical.to_pixels(h);
-        drop(typical);
-        // Each intermediate goes as soon as it is used: on a 4K canvas one f32 colour
-        // per pixel is over 100 MB.
-        drop((alt, local));
-        // The road colour the detector sees ghosts by, from the repaired background.
-        let local = local_mean(&image, &ambiguous, w, h, self.cfg.road_window_px)?;
-        drop(ambiguous);
-        let road_colour: Vec<u8> = local
-            .chunks_exact(3)
-            .flat_map(|r| {
-                let known = r[0] >= 0.0;
-                r.iter().map(move |&v| {
-                    if known {
-                        v.round().clamp(1.0, 255.0) as u8
-                    } else {
-                        0
-                    }
-                })
-            })
-            .collect();
-        drop(local);
-        let (foreground_counts, valid_counts) = counts(&samples, &image, self.cfg.differ_levels);
-        Ok(Background {
-            image,
-            width: w,
-            height: h,
-            canvas,
-            n_samples: samples.len(),
-            pixels_restored,
-            foreground_counts,
-            valid_counts,
-            road_colour,
-            road_typical,
-        })
+        // The typical road colour is a median over metres around, which what waited in
+        // the first background did not pull.
+        b.road_typical.clone_from(&first.road_typical);
+        b.foreground_counts.clone_from(&first.foreground_counts);
+        b.valid_counts.clone_from(&first.valid_counts);
+        Ok(b)
     }
+}
+
+/// The background of samples on `canvas` (their exposure normalised in place); where
+/// traffic drove from `driven` (per pixel, the samples in which a vehicle was there)
+/// when the samples no longer show it (their vehicles left out), else from them.
+fn build_from(
+    cfg: &BackgroundConfig,
+    samples: &mut [Vec<u8>],
+    canvas: Canvas,
+    driven: Option<&[u16]>,
+) -> opencv::Result<Background> {
+    let (w, h) = (canvas.width, canvas.height);
+    normalise_gains(samples, &canvas.reference_grid(37));
+    let (mut image, alt) = stable_states(samples, w * h, cfg);
+    let ambiguous = open_mask(&alt, w, h, cfg.ambiguity_open_px)?;
+    let local = local_mean(&image, &ambiguous, w, h, cfg.road_window_px)?;
+    // The typical road colour from where traffic drove (pixels that changed in two
+    // samples or more): trees, roofs, kerbs and grass around a lane never change.
+    let changed = match driven {
+        Some(d) => d.to_vec(),
+        None => counts(samples, &image, cfg.differ_levels).0,
+    };
+    let never_driven: Vec<u8> = changed
+        .iter()
+        .map(|&n| if n < 2 { 255 } else { 0 })
+        .collect();
+    drop(changed);
+    let not_road: Vec<u8> = ambiguous
+        .iter()
+        .zip(&never_driven)
+        .map(|(&a, &n)| a | n)
+        .collect();
+    let window = cfg.recur.window_px;
+    let mut typical = local_median(&image, &not_road, w, h, window, 16);
+    drop(not_road);
+    // Where no traffic drove near, the unambiguous pixels around.
+    if typical.cells.iter().any(Option::is_none) {
+        let all = local_median(&image, &ambiguous, w, h, window, 64);
+        for (t, a) in typical.cells.iter_mut().zip(all.cells) {
+            if t.is_none() {
+                *t = a;
+            }
+        }
+    }
+    // The road's colour for the repair, from the samples themselves: a vehicle that
+    // stood long enough to be in the background around a pixel pulls the typical
+    // colour above (medians of the background), but not the colour seen most often
+    // there (the typical one where too little was driven around to tell). The
+    // detector keeps the typical one: its standing vehicles are found where the
+    // background is far from it.
+    let mut road_mode = local_road_mode(samples, &never_driven, w, h, window, 16);
+    drop(never_driven);
+    for (m, t) in road_mode.cells.iter_mut().zip(&typical.cells) {
+        if m.is_none() {
+            *m = *t;
+        }
+    }
+    let pixels_restored = restore(
+        &mut image, &alt, &ambiguous, &local, &road_mode, samples, cfg, h,
+    )? + restore_recurring(&mut image, samples, &road_mode, cfg)?;
+    drop(road_mode);
+    let road_typical = typical.to_pixels(h);
+    drop(typical);
+    // Each intermediate goes as soon as it is used: on a 4K canvas one f32 colour
+    // per pixel is over 100 MB.
+    drop((alt, local));
+    // The road colour the detector sees ghosts by, from the repaired background.
+    let local = local_mean(&image, &ambiguous, w, h, cfg.road_window_px)?;
+    drop(ambiguous);
+    let road_colour: Vec<u8> = local
+        .chunks_exact(3)
+        .flat_map(|r| {
+            let known = r[0] >= 0.0;
+            r.iter().map(move |&v| {
+                if known {
+                    v.round().clamp(1.0, 255.0) as u8
+                } else {
+                    0
+                }
+            })
+        })
+        .collect();
+    drop(local);
+    let (foreground_counts, valid_counts) = counts(samples, &image, cfg.differ_levels);
+    Ok(Background {
+        image,
+        width: w,
+        height: h,
+        canvas,
+        n_samples: samples.len(),
+        pixels_restored,
+        foreground_counts,
+        valid_counts,
+        road_colour,
+        road_typical,
+    })
 }
 
 /// A sample's pixels on the canvas (BGR, `(0, 0, 0)` = no data).
@@ -1907,6 +2054,63 @@ mod tests {
         let p = 18 * W + 20;
         assert_eq!(bg.valid_counts[p], 40);
         assert!(bg.foreground_counts[p] >= 30, "{}", bg.foreground_counts[p]);
+    }
+
+    #[test]
+    fn a_second_look_without_the_vehicles_found_puts_the_road_back_under_them() {
+        // Two white vans wait on one spot in turn: the road shows there in 4 of 40
+        // samples, and a car stands at another spot in all of them.
+        let stands = |k: usize| (2..20).contains(&k) || (21..39).contains(&k);
+        let (empty, samples) = samples_of(40, 9, |k, f| {
+            if stands(k) {
+                paint(f, 10, 4, 30, 12, [235, 235, 235]);
+            }
+            paint(f, 40, 26, 52, 32, [40, 40, 160]);
+        });
+        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
+        for s in samples {
+            b.add_reference_pixels(s);
+        }
+        let (first, kept) = b.build_keeping(Canvas::reference(W, H), true).unwrap();
+        let kept = kept.unwrap();
+        assert_eq!(kept.frames, (0..40).collect::<Vec<u32>>());
+        let vans = |bg: &Background| wrong_in(&bg.image, &empty, 10..30, 4..12);
+        assert!(vans(&first) > 100, "the first background holds the vans");
+        let rect = |x0: f64, y0: f64, x1: f64, y1: f64| {
+            vec![
+                Vec2::new(x0, y0),
+                Vec2::new(x1, y0),
+                Vec2::new(x1, y1),
+                Vec2::new(x0, y1),
+            ]
+        };
+        let second = kept
+            .rebuild(
+                &|f| {
+                    let mut v = vec![rect(39.0, 25.0, 52.0, 32.0)];
+                    if stands(f as usize) {
+                        v.push(rect(9.0, 3.0, 30.0, 12.0));
+                    }
+                    v
+                },
+                &first,
+                // Four samples are enough here.
+                &RebuildConfig {
+                    sure_seen: 3,
+                    ..RebuildConfig::default()
+                },
+            )
+            .unwrap();
+        assert_eq!(vans(&second), 0);
+        // Where no sample is left, the first background's pixel stays, as do the counts.
+        for p in (26..32).flat_map(|y| (40..52).map(move |x| y * W + x)) {
+            assert_eq!(
+                second.image[p * 3..p * 3 + 3],
+                first.image[p * 3..p * 3 + 3]
+            );
+        }
+        assert_eq!(second.valid_counts, first.valid_counts);
+        assert_eq!(second.foreground_counts, first.foreground_counts);
     }
 
     #[test]

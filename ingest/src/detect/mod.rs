@@ -24,7 +24,7 @@ pub mod tiles;
 use crate::stabilize::{self, Method, Stabilization};
 use crate::video::{FrameSource, VideoError};
 use anyhow::{Context, Result};
-use background::{Background, BackgroundBuilder, BackgroundConfig};
+use background::{Background, BackgroundBuilder, BackgroundConfig, KeptSamples, RebuildConfig};
 use canvas::Canvas;
 use classical::{ClassicalConfig, ClassicalDetector};
 use opencv::core::Mat;
@@ -78,6 +78,8 @@ pub struct DetectOptions {
     /// A background image to use instead of the one built from the samples (e.g. the
     /// empty scene a generator wrote, to measure the detector apart from the background).
     pub background_image: Option<PathBuf>,
+    /// Keep the background's samples for [`second_look`] (about 420 MB at 1080p).
+    pub keep_samples: bool,
 }
 
 impl DetectOptions {
@@ -90,6 +92,7 @@ impl DetectOptions {
             classical: ClassicalConfig::new(m_per_px),
             road_mask: None,
             background_image: None,
+            keep_samples: false,
         }
     }
 }
@@ -107,11 +110,15 @@ pub struct StageTimes {
     pub stabilize_cpu_s: f64,
     pub background_cpu_s: f64,
     pub detect_cpu_s: f64,
+    /// The second look ([`second_look`]): the background again and detection again,
+    /// wall and CPU time (0 when there was none).
+    pub second_look_s: f64,
+    pub second_look_cpu_s: f64,
 }
 
 impl StageTimes {
     pub fn total_s(&self) -> f64 {
-        self.stabilize_s + self.background_s + self.detect_s
+        self.stabilize_s + self.background_s + self.detect_s + self.second_look_s
     }
 }
 
@@ -126,6 +133,10 @@ pub struct VideoDetections {
     /// Frames detection ran on (the aligned ones).
     pub frames_detected: u64,
     pub times: StageTimes,
+    /// The background's samples, when kept for a second look.
+    pub kept: Option<KeptSamples>,
+    /// The road mask on the canvas, as the detector reads it.
+    road_on_canvas: Mat,
 }
 
 /// Axis-aligned boxes in frame pixels as detections in the reference frame (the box's
@@ -216,12 +227,12 @@ pub fn detect_video(
         opts.method,
         opts.downsample,
         BackgroundBuilder::sample_count(&opts.background, info.frame_count, info.fps, w, h),
-        |_, bgr, a| {
+        |index, bgr, a| {
             let ref_from_frame = a
                 .frame_from_ref
                 .inverse()
                 .context("a stabilized homography is singular")?;
-            builder.add(bgr, &ref_from_frame)?;
+            builder.add(index, bgr, &ref_from_frame)?;
             Ok(())
         },
         |done, total| progress("stabilize", done, total),
@@ -245,7 +256,7 @@ pub fn detect_video(
         height = canvas.height,
         "canvas covering every aligned frame"
     );
-    let mut background = builder.build_on(canvas)?;
+    let (mut background, kept) = builder.build_keeping(canvas, opts.keep_samples)?;
     if let Some(p) = &opts.background_image {
         background.replace_image(p)?;
     }
@@ -260,6 +271,101 @@ pub fn detect_video(
         restored_px = background.pixels_restored,
         "background built"
     );
+    let (detections, frames_detected) = detect_frames(
+        video,
+        &stabilization,
+        &background,
+        &road_mask,
+        opts,
+        model.as_deref_mut(),
+        progress,
+    )?;
+    let t3 = Instant::now();
+    let c3 = crate::video::process_cpu_s();
+    Ok(VideoDetections {
+        detections,
+        stabilization,
+        background,
+        road_mask: canvas.crop(&road_mask)?,
+        frames_detected,
+        times: StageTimes {
+            stabilize_s: (t1 - t0).as_secs_f64(),
+            background_s: (t2 - t1).as_secs_f64(),
+            detect_s: (t3 - t2).as_secs_f64(),
+            stabilize_cpu_s: c1 - c0,
+            background_cpu_s: c2 - c1,
+            detect_cpu_s: c3 - c2,
+            second_look_s: 0.0,
+            second_look_cpu_s: 0.0,
+        },
+        kept,
+        road_on_canvas: road_mask,
+    })
+}
+
+/// Looks at the video again: the background built anew from its kept samples with the
+/// vehicles found the first time left out (`vehicles(frame)`: their polygons in that
+/// frame, reference-frame pixels), then every frame detected against it. A vehicle
+/// that waited in the first background (one waiting most of the recording, or several
+/// of one colour waiting on one spot in turn) is then seen while it waits, and leaves
+/// no ghost when it goes. Needs the samples kept ([`DetectOptions::keep_samples`]);
+/// the ONNX detector does not read the background and is not run again.
+pub fn second_look(
+    video: &Path,
+    run: &mut VideoDetections,
+    vehicles: &dyn Fn(u32) -> Vec<Vec<urbanflow::geometry::Vec2>>,
+    opts: &DetectOptions,
+    progress: Progress,
+) -> Result<()> {
+    let kept = run
+        .kept
+        .take()
+        .context("a second look needs the background's samples kept")?;
+    if opts.detector != DetectorChoice::Classical {
+        return Ok(());
+    }
+    let (t0, c0) = (Instant::now(), crate::video::process_cpu_s());
+    let canvas = run.background.canvas;
+    let to_canvas = canvas.canvas_from_ref();
+    let on_canvas = |frame: u32| {
+        vehicles(frame)
+            .into_iter()
+            .map(|poly| poly.iter().filter_map(|&p| to_canvas.apply(p)).collect())
+            .collect()
+    };
+    let background = kept.rebuild(&on_canvas, &run.background, &RebuildConfig::default())?;
+    let (detections, frames_detected) = detect_frames(
+        video,
+        &run.stabilization,
+        &background,
+        &run.road_on_canvas,
+        opts,
+        None,
+        progress,
+    )?;
+    run.detections = detections;
+    run.frames_detected = frames_detected;
+    run.background = background;
+    run.times.second_look_s = t0.elapsed().as_secs_f64();
+    run.times.second_look_cpu_s = crate::video::process_cpu_s() - c0;
+    Ok(())
+}
+
+/// The vehicles of every aligned frame of `video` against `background` (the road mask
+/// on its canvas), decoded on one thread, detected on two (or by the ONNX `model`),
+/// with the vehicles that stood in the background before they drove off added; and how
+/// many frames were detected.
+fn detect_frames(
+    video: &Path,
+    stabilization: &Stabilization,
+    background: &Background,
+    road_mask: &Mat,
+    opts: &DetectOptions,
+    model: Option<&mut onnx::OnnxDetector>,
+    progress: Progress,
+) -> Result<(Vec<Detection>, u64)> {
+    let canvas = background.canvas;
+    let (w, h) = (stabilization.width as usize, stabilization.height as usize);
     let mut source = FrameSource::open(video)?;
     let total = stabilization.alignments.len() as u64;
     let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, Mat)>(4);
@@ -285,8 +391,8 @@ pub fn detect_video(
     };
     let mut detections = Vec::new();
     let mut frames_detected = 0u64;
-    match model.take() {
-        Some(mut m) => {
+    match model {
+        Some(m) => {
             // One session, frame after frame (ONNX Runtime uses the cores itself).
             for (i, frame) in rx.iter() {
                 if let Some(ref_from_frame) = registration(i)? {
@@ -295,7 +401,7 @@ pub fn detect_video(
                         i as u32,
                         &boxes,
                         &ref_from_frame,
-                        &road_mask,
+                        road_mask,
                         &canvas,
                     )?);
                     frames_detected += 1;
@@ -312,8 +418,8 @@ pub fn detect_video(
                 let mut workers = Vec::new();
                 for _ in 0..2 {
                     let detector = ClassicalDetector::new(
-                        &background,
-                        Some(&road_mask),
+                        background,
+                        Some(road_mask),
                         opts.classical.clone(),
                     )?;
                     let (rx, out_tx, registration) = (&rx, out_tx.clone(), &registration);
@@ -353,7 +459,7 @@ pub fn detect_video(
             let added = standing::backfill(
                 &mut detections,
                 &|f| registration(f as usize).is_ok_and(|h| h.is_some()),
-                &|d| standing::background_vehicle_share(&background, d, cfg.vehicle_levels),
+                &|d| standing::background_vehicle_share(background, d, cfg.vehicle_levels),
                 &|g, d| {
                     stabilization.alignments.get(g as usize).map_or(0, |a| {
                         standing::corners_in_frame(d, &a.frame_from_ref, w, h)
@@ -367,23 +473,7 @@ pub fn detect_video(
     decoder
         .join()
         .map_err(|_| anyhow::anyhow!("the decoder thread panicked"))??;
-    let t3 = Instant::now();
-    let c3 = crate::video::process_cpu_s();
-    Ok(VideoDetections {
-        detections,
-        stabilization,
-        background,
-        road_mask: canvas.crop(&road_mask)?,
-        frames_detected,
-        times: StageTimes {
-            stabilize_s: (t1 - t0).as_secs_f64(),
-            background_s: (t2 - t1).as_secs_f64(),
-            detect_s: (t3 - t2).as_secs_f64(),
-            stabilize_cpu_s: c1 - c0,
-            background_cpu_s: c2 - c1,
-            detect_cpu_s: c3 - c2,
-        },
-    })
+    Ok((detections, frames_detected))
 }
 
 #[cfg(test)]
