@@ -143,7 +143,8 @@ pub fn process(
     locate_points(&site, &mut tracked.points);
     label_tracks(&site, &mut tracked.tracks, &tracked.points);
     let pairs = find_pairs(&site, &tracked.tracks, &tracked.points, fps);
-    let t_label = t1.elapsed().as_secs_f64();
+    // (the second look, inside that span, has its own line)
+    let t_label = t1.elapsed().as_secs_f64() - run.times.second_look_s;
 
     let config = serde_json::json!({
         "detector": dopts.detector.name(),

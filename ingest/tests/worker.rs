@@ -275,31 +275,36 @@ async fn without_a_site_file_the_site_is_inferred_and_recorded() {
 fn the_pipeline_bench_accounts_for_the_time_and_the_cpu_of_its_stages() {
     let dir = tempfile::tempdir().unwrap();
     let truth = synth(dir.path(), "four_way", 3, 4.0);
-    let r = urbanflow_ingest::pipeline_bench::run(
-        dir.path(),
-        urbanflow_ingest::detect::DetectorChoice::Classical,
-        false,
-        false,
-    )
-    .unwrap();
-    assert_eq!(r.decoding_passes, 2);
-    assert_eq!(r.frames, truth.meta.n_frames);
-    assert!((r.ratio - r.pipeline_fps / r.decode_only_fps).abs() < 1e-12);
-    let shares: f64 = r.stage_shares.iter().map(|(_, s)| s).sum();
-    assert!(shares > 0.9 && shares <= 1.0 + 1e-9, "{shares}");
-    // Each stage that decodes has its CPU time, and the two decoding passes are taken
-    // out of their sum for what is left beside them.
-    let names: Vec<&str> = r.stage_cpu_s.iter().map(|(k, _)| k.as_str()).collect();
-    assert_eq!(names, ["stabilize", "background", "detect"]);
-    assert!(r.stage_cpu_s.iter().all(|(_, s)| *s > 0.0), "{r:?}");
-    let sum: f64 = r.stage_cpu_s.iter().map(|(_, s)| s).sum();
-    assert!((r.beside_decoding_cpu_s - (sum - 2.0 * r.decode_pass_cpu_s)).abs() < 1e-9);
-    assert!(
-        (r.beside_decoding_budget_s - (r.cpu_budget_s - 2.0 * r.decode_pass_cpu_s)).abs() < 1e-9
-    );
-    assert!(r.decode_pass_cpu_s > 0.0 && r.cpu_budget_s > 0.0);
-    let table = urbanflow_ingest::pipeline_bench::format_table(&r);
-    assert!(table.contains("CPU at 0.3x on every core"), "{table}");
+    for second_look in [false, true] {
+        let r = urbanflow_ingest::pipeline_bench::run(
+            dir.path(),
+            urbanflow_ingest::detect::DetectorChoice::Classical,
+            false,
+            second_look,
+        )
+        .unwrap();
+        assert_eq!(r.frames, truth.meta.n_frames);
+        assert_eq!(r.decoding_passes, if second_look { 3 } else { 2 });
+        assert!((r.ratio - r.pipeline_fps / r.decode_only_fps).abs() < 1e-12);
+        let shares: f64 = r.stage_shares.iter().map(|(_, s)| s).sum();
+        assert!(shares > 0.9 && shares <= 1.0 + 1e-9, "{shares}: {r:?}");
+        // Each stage that decodes has its CPU time, and the decoding passes are taken
+        // out of their sum for what is left beside them.
+        let names: Vec<&str> = r.stage_cpu_s.iter().map(|(k, _)| k.as_str()).collect();
+        let mut expected = vec!["stabilize", "background", "detect"];
+        if second_look {
+            expected.push("second_look");
+        }
+        assert_eq!(names, expected);
+        assert!(r.stage_cpu_s.iter().all(|(_, s)| *s > 0.0), "{r:?}");
+        let sum: f64 = r.stage_cpu_s.iter().map(|(_, s)| s).sum();
+        let decoding = r.decoding_passes as f64 * r.decode_pass_cpu_s;
+        assert!((r.beside_decoding_cpu_s - (sum - decoding)).abs() < 1e-9);
+        assert!((r.beside_decoding_budget_s - (r.cpu_budget_s - decoding)).abs() < 1e-9);
+        assert!(r.decode_pass_cpu_s > 0.0 && r.cpu_budget_s > 0.0);
+        let table = urbanflow_ingest::pipeline_bench::format_table(&r);
+        assert!(table.contains("CPU at 0.3x on every core"), "{table}");
+    }
 }
 
 /// `run` (with `extra` flags) of the clip in `dir` into `dir/NAME`, then `eval --json`.
