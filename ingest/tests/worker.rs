@@ -17,6 +17,40 @@ fn run(args: &[&std::ffi::OsStr]) -> std::process::Output {
         .unwrap()
 }
 
+/// `eval --json` of recording 1 against the truth in `truth`.
+fn eval_json(
+    truth: &std::path::Path,
+    db: &std::path::Path,
+    data: &std::path::Path,
+) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_urbanflow-ingest"))
+        .args(["eval", "--json", "--recording", "1", "--truth"])
+        .arg(truth)
+        .arg("--db")
+        .arg(db)
+        .arg("--data-dir")
+        .arg(data)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// Recording 1 of the database at `db`.
+async fn recording_1(db: &std::path::Path) -> urbanflow::dataset::Recording {
+    let store = Store::open_read_only(db).await.unwrap();
+    let rec = store
+        .read_recording(urbanflow::types::RecordingId(1))
+        .await
+        .unwrap();
+    store.close().await;
+    rec
+}
+
 #[tokio::test]
 async fn a_video_lands_whole_in_the_database_and_only_once() {
     let dir = tempfile::tempdir().unwrap();
@@ -122,21 +156,7 @@ async fn a_video_lands_whole_in_the_database_and_only_once() {
     }
     assert_eq!(n, rec.points.len());
     // Every stage's figures for the stored recording, against the truth.
-    let out = Command::new(env!("CARGO_BIN_EXE_urbanflow-ingest"))
-        .args(["eval", "--json", "--recording", "1", "--truth"])
-        .arg(dir.path())
-        .arg("--db")
-        .arg(&db)
-        .arg("--data-dir")
-        .arg(&data)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let j = eval_json(dir.path(), &db, &data);
     for (section, keys) in [
         (
             "stabilization",
@@ -255,12 +275,7 @@ async fn without_a_site_file_the_site_is_inferred_and_recorded() {
     assert!(text.contains("site: inferred from the tracks"), "{text}");
     let site = urbanflow::site::SiteModel::read(&data.join("recording=1/site.json")).unwrap();
     assert_eq!(site.arms.len(), 3, "{site:?}");
-    let store = Store::open_read_only(&db).await.unwrap();
-    let rec = store
-        .read_recording(urbanflow::types::RecordingId(1))
-        .await
-        .unwrap();
-    store.close().await;
+    let rec = recording_1(&db).await;
     assert_eq!(rec.meta.config["site"], "inferred");
     assert_eq!(
         rec.meta.config["site_model"]["arms"]
@@ -327,23 +342,8 @@ async fn run_and_eval(dir: &std::path::Path, name: &str, extra: &[&str]) -> serd
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let store = Store::open_read_only(&db).await.unwrap();
-    let rec = store
-        .read_recording(urbanflow::types::RecordingId(1))
-        .await
-        .unwrap();
-    store.close().await;
-    let out = Command::new(env!("CARGO_BIN_EXE_urbanflow-ingest"))
-        .args(["eval", "--json", "--recording", "1", "--truth"])
-        .arg(dir)
-        .arg("--db")
-        .arg(&db)
-        .arg("--data-dir")
-        .arg(&data)
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let mut j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rec = recording_1(&db).await;
+    let mut j = eval_json(dir, &db, &data);
     j["config"] = rec.meta.config.clone();
     j
 }
