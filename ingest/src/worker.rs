@@ -273,8 +273,11 @@ fn track_and_site(
 /// Around each tracked vehicle, what its body and shadow cover, m on each side.
 const FOOTPRINT_MARGIN_M: f64 = 1.5;
 
-/// Below this speed a track's end is a vehicle standing.
+/// Below this speed a track's point is a vehicle standing.
 const STANDING_MPS: f64 = 0.5;
+
+/// A standing vehicle's footprint reaches this far beyond its ends, m.
+const STANDING_REACH_M: f64 = 3.0;
 
 /// A track whose points all lie this close to its first one never moved, m.
 const STATIC_SPAN_M: f64 = 2.0;
@@ -300,13 +303,21 @@ fn vehicle_footprints(
         .iter()
         .map(|t| (t.track_id, (t.length_m, t.width_m)))
         .collect();
+    let standing = |p: &urbanflow::dataset::TrackPoint| p.vx_mps.hypot(p.vy_mps) < STANDING_MPS;
     let footprint = |p: &urbanflow::dataset::TrackPoint| -> Option<Vec<Vec2>> {
         let (l, w) = size.get(&p.track_id)?;
         let grow = 2.0 * FOOTPRINT_MARGIN_M;
+        // A standing vehicle found in pieces (a bus as two cars) is covered along its
+        // lane between them.
+        let along = if standing(p) {
+            2.0 * STANDING_REACH_M
+        } else {
+            grow
+        };
         let corners = urbanflow::geometry::box_corners(
             Vec2::new(p.x_m, p.y_m),
             p.heading_rad,
-            l + grow,
+            l + along,
             w + grow,
         );
         Some(corners.iter().map(|&c| world.ref_from_world(c)).collect())
@@ -339,7 +350,6 @@ fn vehicle_footprints(
                 && c.y <= info.height as f64 - inside_px
         })
     };
-    let standing = |p: &urbanflow::dataset::TrackPoint| p.vx_mps.hypot(p.vy_mps) < STANDING_MPS;
     for (_, last, moved) in ends.into_values() {
         let end = &tracked.points[last];
         let Some(f) = footprint(end).filter(|f| moved && standing(end) && inside(f)) else {
