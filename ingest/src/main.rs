@@ -90,7 +90,7 @@ enum Command {
         data_dir: PathBuf,
         /// After tracking, build the background again without the tracked vehicles and
         /// detect and track every frame again: better where vehicles wait cycle after
-        /// cycle (recordings of a minute or more), at about 1.6 times the time.
+        /// cycle (recordings of a minute or more), at about 1.7 times the time.
         #[arg(long)]
         second_look: bool,
         #[command(flatten)]
@@ -117,7 +117,7 @@ enum Command {
         retry_failed: bool,
         /// After tracking, build the background again without the tracked vehicles and
         /// detect and track every frame again: better where vehicles wait cycle after
-        /// cycle (recordings of a minute or more), at about 1.6 times the time.
+        /// cycle (recordings of a minute or more), at about 1.7 times the time.
         #[arg(long)]
         second_look: bool,
         #[command(flatten)]

@@ -33,7 +33,7 @@ pub struct RunOptions {
     pub whole_frame: bool,
     /// After tracking, the background is built again without the tracked vehicles and
     /// every frame is detected and tracked again ([`detect::second_look`]): better on
-    /// long recordings where vehicles wait cycle after cycle, at about 1.6 times the time.
+    /// long recordings where vehicles wait cycle after cycle, at about 1.7 times the time.
     pub second_look: bool,
 }
 
