@@ -8,7 +8,9 @@
 //! - [`bench`]: precision, recall and IoU against a synthetic recording's truth.
 //!
 //! [`detect_video`] runs it all on a video in two decoding passes: stabilization (which
-//! also samples the background), then detection on every aligned frame.
+//! also samples the background), then detection on every aligned frame. [`second_look`]
+//! adds a third: the background again without the vehicles the tracks found, and
+//! detection again.
 
 pub mod background;
 pub mod bench;
