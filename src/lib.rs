@@ -11,8 +11,10 @@
 //! - [`tracking`]: detections to smoothed tracks, and their evaluation.
 //! - [`truth`]: the ground-truth folder format that synthetic recordings carry.
 //! - [`dataset`]: recordings, tracks, points and pairs as plain data.
+//! - [`cli`]: the command-line argument groups and log set-up every binary shares.
 //! - [`store`]: the SQLite database (sqlx, migrations in `migrations/`).
 
+pub mod cli;
 pub mod dataset;
 pub mod detection;
 pub mod export;

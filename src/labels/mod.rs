@@ -9,6 +9,7 @@ use crate::geometry::{Vec2, wrap_angle};
 use crate::site::SiteModel;
 use crate::types::{Maneuver, PairKind, SectionId, TrackId};
 
+pub mod chain;
 pub mod eval;
 use std::collections::HashMap;
 
