@@ -6,7 +6,7 @@
 //!                                           tracks_meta.csv, pairs.csv}
 //! ```
 
-use crate::geometry::Homography;
+use crate::geometry::{Homography, Vec2, WorldFromRef, box_corners};
 use crate::types::{Maneuver, PairKind, VehicleClass};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
@@ -120,6 +120,19 @@ pub struct TrackRow {
     pub class: VehicleClass,
     /// 1 when at least half of the footprint is in the image and at most half hidden.
     pub visible: u8,
+}
+
+impl TrackRow {
+    /// The vehicle's footprint in reference-frame pixels (corners of its oriented box).
+    pub fn footprint_ref_px(&self, world: &WorldFromRef) -> [Vec2; 4] {
+        box_corners(
+            Vec2::new(self.x_m, self.y_m),
+            self.heading_rad,
+            self.length_m,
+            self.width_m,
+        )
+        .map(|p| world.ref_from_world(p))
+    }
 }
 
 /// One row of gt/tracks_meta.csv.

@@ -6,27 +6,21 @@
 //! - [`video`]: decoding video files, with clear errors for bad ones.
 //! - [`stabilize`]: every frame registered to the reference frame.
 //! - [`detect`]: vehicles as oriented boxes, classical (background) or ONNX models.
-//! - [`track`]: the tracking bench (detections to tracks, scored against the truth).
-//! - [`eval`]: every stage's figures for an ingested recording against a truth folder.
-//! - [`labels`]: the label bench (tracks, site, road frame, maneuvers, pairs, scored).
 //! - [`parquet`]: a recording's tracks, points and pairs as Parquet files (polars).
-//! - [`pipeline_bench`]: whole-pipeline throughput against decoding alone, stage shares, peak memory.
+//! - [`bench`]: every stage against the truth (`bench …` and `eval`), apart from the code it measures.
 //! - [`ort_runtime`]: finding and loading the ONNX Runtime library.
 //! - [`batch`]: `batch`, the cron worker over folders of videos (jobs, claims, heartbeats).
 //! - [`worker`]: `run`, one video through every stage into the database and the data directory.
 //! - [`cvmat`]: conversions between our geometry and OpenCV matrices.
 
 pub mod batch;
+pub mod bench;
 pub mod cvmat;
 pub mod detect;
-pub mod eval;
-pub mod labels;
 pub mod ort_runtime;
 pub mod parquet;
-pub mod pipeline_bench;
 pub mod stabilize;
 pub mod synth;
 pub mod synth_db;
-pub mod track;
 pub mod video;
 pub mod worker;

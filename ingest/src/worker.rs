@@ -12,12 +12,12 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use urbanflow::dataset::{Recording, RecordingMeta};
-use urbanflow::geometry::{Vec2, WorldFromRef};
-use urbanflow::labels::{find_pairs, label_tracks, locate_points};
+use urbanflow::geometry::Vec2;
+use urbanflow::labels::chain::{InferSite, Labelled, SiteSource, label, track_in_site};
 use urbanflow::site::SiteModel;
-use urbanflow::site::infer::{infer_site, reframe, scale_from_lanes};
+use urbanflow::site::infer::scale_from_lanes;
 use urbanflow::store::Store;
-use urbanflow::tracking::pipeline::{TrackingConfig, track_detections};
+use urbanflow::tracking::pipeline::{Tracked, TrackingConfig};
 use urbanflow::types::RecordingId;
 
 /// What one run does.
@@ -140,9 +140,11 @@ pub fn process(
         detect::second_look(video, &mut run, &vehicles, &dopts, progress)?;
         (site, tracked) = track_and_site(&run, site_file, m_per_px, video, fps, &cfg)?;
     }
-    locate_points(&site, &mut tracked.points);
-    label_tracks(&site, &mut tracked.tracks, &tracked.points);
-    let pairs = find_pairs(&site, &tracked.tracks, &tracked.points, fps);
+    let Labelled {
+        site,
+        tracked,
+        pairs,
+    } = label(site, tracked, fps);
     // (the second look, inside that span, has its own line)
     let t_label = t1.elapsed().as_secs_f64() - run.times.second_look_s;
 
@@ -230,7 +232,8 @@ pub fn process(
 }
 
 /// The tracks of a run's detections and the site they lie in: the site file's, or one
-/// inferred from the tracks (which are then moved into its frame).
+/// inferred from the tracks (which are then moved into its frame; its notes say what
+/// scale 3.5 m lanes would imply).
 fn track_and_site(
     run: &detect::VideoDetections,
     site_file: Option<SiteModel>,
@@ -238,36 +241,29 @@ fn track_and_site(
     video: &Path,
     fps: f64,
     cfg: &TrackingConfig,
-) -> Result<(SiteModel, urbanflow::tracking::pipeline::Tracked)> {
+) -> Result<(SiteModel, Tracked)> {
     let n_frames = run.stabilization.alignments.len() as u32;
-    Ok(match site_file {
-        Some(site) => {
-            let tracked = track_detections(&run.detections, &site.world(), fps, n_frames, cfg);
-            (site, tracked)
-        }
-        None => {
-            let (w, h) = (run.stabilization.width, run.stabilization.height);
-            let provisional = WorldFromRef {
-                m_per_px,
-                center_ref_px: Vec2::new(w as f64 / 2.0, h as f64 / 2.0),
-            };
-            let mut tracked = track_detections(&run.detections, &provisional, fps, n_frames, cfg);
-            let name = video
+    let inferred = site_file.is_none();
+    let source = match site_file {
+        Some(site) => SiteSource::File(site),
+        None => SiteSource::Infer(InferSite {
+            m_per_px,
+            width_px: run.stabilization.width,
+            height_px: run.stabilization.height,
+            name: video
                 .file_stem()
                 .map(|s| s.to_string_lossy().to_string())
-                .unwrap_or_else(|| "site".into());
-            let mut site = infer_site(&tracked.tracks, &tracked.points, &provisional, &name);
-            site.validate(&format!("inferred from {}", video.display()))
-                .context("the site could not be inferred from the tracks (too little traffic?); give a site file with --site")?;
-            if let Some(k) = scale_from_lanes(&site) {
-                site.notes.push(format!(
-                    "scale {m_per_px} m/px given; 3.5 m lanes would imply {k:.4} m/px"
-                ));
-            }
-            reframe(&mut tracked.points, &provisional, &site.world());
-            (site, tracked)
-        }
-    })
+                .unwrap_or_else(|| "site".into()),
+            from: video.display().to_string(),
+        }),
+    };
+    let (mut site, tracked) = track_in_site(&run.detections, source, fps, n_frames, cfg)?;
+    if let Some(k) = scale_from_lanes(&site).filter(|_| inferred) {
+        site.notes.push(format!(
+            "scale {m_per_px} m/px given; 3.5 m lanes would imply {k:.4} m/px"
+        ));
+    }
+    Ok((site, tracked))
 }
 
 /// Around each tracked vehicle, what its body and shadow cover, m on each side.
@@ -290,7 +286,7 @@ const STATIC_SPAN_M: f64 = 2.0;
 /// it had stopped: its last footprint is kept to the last frame.
 fn vehicle_footprints(
     site: &SiteModel,
-    tracked: &urbanflow::tracking::pipeline::Tracked,
+    tracked: &Tracked,
     frames: &[u32],
     n_frames: u32,
     info: &crate::video::VideoInfo,

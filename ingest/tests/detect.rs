@@ -8,7 +8,8 @@ mod common;
 use common::synth;
 use std::path::Path;
 use urbanflow::truth::TruthPaths;
-use urbanflow_ingest::detect::{self, DetectOptions, bench};
+use urbanflow_ingest::bench::detect as bench;
+use urbanflow_ingest::detect::{self, DetectOptions};
 
 #[test]
 fn classical_detector_finds_moving_vehicles_with_tight_boxes() {

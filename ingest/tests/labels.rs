@@ -7,8 +7,8 @@ mod common;
 
 use common::synth;
 use urbanflow::site::SiteModel;
-use urbanflow_ingest::labels::{self, SiteChoice};
-use urbanflow_ingest::track::TrackSource;
+use urbanflow_ingest::bench::labels::{self, SiteChoice};
+use urbanflow_ingest::bench::track::TrackSource;
 
 #[test]
 fn labels_hold_with_the_site_file_and_with_the_inferred_site() {

@@ -9,7 +9,7 @@ use opencv::prelude::*;
 use opencv::videoio;
 use std::process::Command;
 use urbanflow::truth::TruthPaths;
-use urbanflow_ingest::stabilize::bench::{corner_error_px, sorted_corner_errors};
+use urbanflow_ingest::bench::stabilize::{corner_error_px, sorted_corner_errors};
 use urbanflow_ingest::stabilize::{self, Method};
 
 #[test]

@@ -5,8 +5,8 @@
 mod common;
 
 use common::synth;
+use urbanflow_ingest::bench::track::{self, TrackSource};
 use urbanflow_ingest::detect::DetectOptions;
-use urbanflow_ingest::track::{self, TrackSource};
 
 #[test]
 fn tracks_from_the_video_follow_the_moving_vehicles() {

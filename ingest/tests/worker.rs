@@ -291,7 +291,7 @@ fn the_pipeline_bench_accounts_for_the_time_and_the_cpu_of_its_stages() {
     let dir = tempfile::tempdir().unwrap();
     let truth = synth(dir.path(), "four_way", 3, 4.0);
     for second_look in [false, true] {
-        let r = urbanflow_ingest::pipeline_bench::run(
+        let r = urbanflow_ingest::bench::pipeline::run(
             dir.path(),
             urbanflow_ingest::detect::DetectorChoice::Classical,
             false,
@@ -317,7 +317,7 @@ fn the_pipeline_bench_accounts_for_the_time_and_the_cpu_of_its_stages() {
         assert!((r.beside_decoding_cpu_s - (sum - decoding)).abs() < 1e-9);
         assert!((r.beside_decoding_budget_s - (r.cpu_budget_s - decoding)).abs() < 1e-9);
         assert!(r.decode_pass_cpu_s > 0.0 && r.cpu_budget_s > 0.0);
-        let table = urbanflow_ingest::pipeline_bench::format_table(&r);
+        let table = urbanflow_ingest::bench::pipeline::format_table(&r);
         assert!(table.contains("CPU at 0.3x on every core"), "{table}");
     }
 }

@@ -99,7 +99,7 @@ pub fn export_from_truth(truth_dir: &Path, out: &Path, every: u32) -> Result<Exp
             let Some(id) = TRAINING_CLASSES.iter().position(|c| *c == r.class) else {
                 continue;
             };
-            let corners = crate::detect::bench::truth_footprint(&world, r);
+            let corners = r.footprint_ref_px(&world);
             let in_frame: Option<Vec<Vec2>> = corners.iter().map(|p| hm.apply(*p)).collect();
             if let Some(line) = in_frame.and_then(|c| yolo_line(id, &c, w, h)) {
                 lines.push(line);

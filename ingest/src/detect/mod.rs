@@ -5,7 +5,7 @@
 //! - [`classical`]: the default detector, foreground blobs against that background.
 //! - [`road`]: the road mask that drops what is found off the road.
 //! - [`standing`]: vehicles that stood in the background before they drove off.
-//! - [`bench`]: precision, recall and IoU against a synthetic recording's truth.
+//! - [`files`]: the detections CSV, background and road mask a run leaves.
 //!
 //! [`detect_video`] runs it all on a video in two decoding passes: stabilization (which
 //! also samples the background), then detection on every aligned frame. [`second_look`]
@@ -13,11 +13,11 @@
 //! detection again.
 
 pub mod background;
-pub mod bench;
 pub mod bitmask;
 pub mod canvas;
 pub mod classical;
 pub mod export;
+pub mod files;
 pub mod onnx;
 pub mod road;
 pub mod standing;

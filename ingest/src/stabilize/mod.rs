@@ -3,11 +3,9 @@
 //!
 //! - [`klt`]: the default aligner (reference corners tracked by pyramidal LK + MAGSAC).
 //! - [`features`]: the paper's family (ORB/AKAZE/SIFT matching + ECC, and ECC alone).
-//! - [`bench`]: the evaluation against a synthetic recording's ground truth.
 //!
 //! Decoding runs on its own thread, feeding the aligner through a bounded channel.
 
-pub mod bench;
 pub mod features;
 pub mod klt;
 

@@ -2,18 +2,17 @@
 //! simulated detector), tracks, the site (its file, or inferred from the tracks), road
 //! coordinates, maneuvers and interacting pairs — scored against the truth.
 
-use crate::track::{self, TrackSource};
+use crate::bench::track::{self, TrackSource};
 use anyhow::{Context, Result};
 use serde::Serialize;
 use std::path::Path;
-use urbanflow::dataset::InteractionPair;
-use urbanflow::geometry::{Vec2, WorldFromRef};
+pub use urbanflow::labels::chain::Labelled;
+use urbanflow::labels::chain::{InferSite, SiteSource, label_detections};
 use urbanflow::labels::eval::{LabelReport, evaluate};
-use urbanflow::labels::{find_pairs, label_tracks, locate_points};
 use urbanflow::site::SiteModel;
-use urbanflow::site::infer::{infer_site, reframe, scale_from_lanes};
+use urbanflow::site::infer::{reframe, scale_from_lanes};
 use urbanflow::tracking::mot::evaluate_with_matches;
-use urbanflow::tracking::pipeline::{Tracked, TrackingConfig, track_detections};
+use urbanflow::tracking::pipeline::TrackingConfig;
 use urbanflow::truth::Truth;
 
 /// Where the site model comes from.
@@ -40,13 +39,6 @@ pub struct LabelBenchReport {
     pub labels: LabelReport,
 }
 
-/// The labelled outcome of a run.
-pub struct Labelled {
-    pub site: SiteModel,
-    pub tracked: Tracked,
-    pub pairs: Vec<InteractionPair>,
-}
-
 /// Runs the bench.
 pub fn run(
     truth_dir: &Path,
@@ -65,38 +57,22 @@ pub fn run(
     })?;
     let (mode, detections, _) = track::detections(truth_dir, &truth, source, progress)?;
     let (fps, n_frames) = (truth.meta.fps, truth.meta.n_frames);
-    let (site, site_kind, mut tracked) = match site {
-        SiteChoice::File(p) => {
-            let site = SiteModel::read(p)?;
-            let tracked = track_detections(&detections, &site.world(), fps, n_frames, cfg);
-            (site, "file", tracked)
-        }
-        SiteChoice::Infer => {
-            // A provisional frame centred on the image until the centre is found.
-            let provisional = WorldFromRef {
-                m_per_px: truth.meta.m_per_px,
-                center_ref_px: Vec2::new(
-                    truth.meta.width as f64 / 2.0,
-                    truth.meta.height as f64 / 2.0,
-                ),
-            };
-            let mut tracked = track_detections(&detections, &provisional, fps, n_frames, cfg);
-            let site = infer_site(
-                &tracked.tracks,
-                &tracked.points,
-                &provisional,
-                &truth.meta.scenario,
-            );
-            site.validate("inferred from the tracks").context(
-                "the site could not be inferred from the tracks (too little traffic?); give --site",
-            )?;
-            reframe(&mut tracked.points, &provisional, &site.world());
-            (site, "inferred", tracked)
-        }
+    let source = match site {
+        SiteChoice::File(p) => SiteSource::File(SiteModel::read(p)?),
+        SiteChoice::Infer => SiteSource::Infer(InferSite {
+            m_per_px: truth.meta.m_per_px,
+            width_px: truth.meta.width,
+            height_px: truth.meta.height,
+            name: truth.meta.scenario.clone(),
+            from: "the tracks".into(),
+        }),
     };
-    locate_points(&site, &mut tracked.points);
-    label_tracks(&site, &mut tracked.tracks, &tracked.points);
-    let pairs = find_pairs(&site, &tracked.tracks, &tracked.points, fps);
+    let site_kind = source.kind();
+    let Labelled {
+        site,
+        tracked,
+        pairs,
+    } = label_detections(&detections, source, fps, n_frames, cfg)?;
 
     // Matching against the truth happens in the truth's world frame.
     let mut in_truth = tracked.clone();
@@ -134,6 +110,21 @@ pub fn run(
             pairs,
         },
     ))
+}
+
+/// Writes what `bench labels --save` keeps into `dir` (created): the site used
+/// (`site.json`), the labelled points and tracks (`points.csv`, `tracks.csv`) and the
+/// pairs (`pairs.csv`).
+pub fn save(dir: &Path, out: &Labelled) -> Result<()> {
+    std::fs::create_dir_all(dir)?;
+    out.site.write(&dir.join("site.json"))?;
+    track::write_tracks(dir, &out.tracked)?;
+    let mut w = csv::Writer::from_path(dir.join("pairs.csv"))?;
+    for p in &out.pairs {
+        w.serialize(p)?;
+    }
+    w.flush()?;
+    Ok(())
 }
 
 /// The report as a table.

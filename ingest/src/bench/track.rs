@@ -9,7 +9,9 @@ use std::path::Path;
 use std::time::Instant;
 use urbanflow::detection::Detection;
 use urbanflow::geometry::{Vec2, WorldFromRef};
-use urbanflow::tracking::mot::{Matches, MotReport, evaluate_with_matches};
+use urbanflow::tracking::mot::{
+    Matches, MotReport, evaluate_with_matches, write_motchallenge, write_truth_motchallenge,
+};
 use urbanflow::tracking::pipeline::{Tracked, TrackingConfig, track_detections};
 use urbanflow::tracking::simulate::{DetectorNoise, detections_from_truth};
 use urbanflow::truth::{Truth, TruthPaths};
@@ -123,6 +125,87 @@ pub fn write_switches(mut out: impl std::io::Write, matches: &Matches) -> std::i
         writeln!(out, "{frame},{truth},{},{}", before.0, after.0)?;
     }
     out.flush()
+}
+
+/// Writes what `bench track --save` keeps into `dir` (created): the tracks (`tracks.txt`)
+/// and the truth (`gt.txt`) in the MOTChallenge format, the identity switches
+/// (`switches.csv`), and the smoothed points and tracks (`points.csv`, `tracks.csv`).
+pub fn save(dir: &Path, truth: &Truth, tracked: &Tracked, matches: &Matches) -> Result<()> {
+    use std::fs::File;
+    use std::io::BufWriter;
+    std::fs::create_dir_all(dir)?;
+    let world = world_of(truth);
+    write_motchallenge(
+        BufWriter::new(File::create(dir.join("tracks.txt"))?),
+        tracked,
+        &world,
+    )?;
+    write_tracks(dir, tracked)?;
+    write_truth_motchallenge(
+        BufWriter::new(File::create(dir.join("gt.txt"))?),
+        &truth.tracks,
+        &world,
+    )?;
+    write_switches(
+        BufWriter::new(File::create(dir.join("switches.csv"))?),
+        matches,
+    )?;
+    Ok(())
+}
+
+/// Writes `points.csv` and `tracks.csv` of tracked vehicles into `dir`.
+pub fn write_tracks(dir: &Path, tracked: &Tracked) -> Result<()> {
+    let mut w = csv::Writer::from_path(dir.join("points.csv"))?;
+    for p in &tracked.points {
+        w.serialize(PointRow::from(p))?;
+    }
+    w.flush()?;
+    let mut w = csv::Writer::from_path(dir.join("tracks.csv"))?;
+    for tr in &tracked.tracks {
+        w.serialize(tr)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// A track point as a flat CSV row.
+#[derive(serde::Serialize)]
+struct PointRow {
+    track_id: i64,
+    frame: u32,
+    x_m: f64,
+    y_m: f64,
+    vx_mps: f64,
+    vy_mps: f64,
+    ax_mps2: f64,
+    ay_mps2: f64,
+    heading_rad: f64,
+    section_id: Option<u32>,
+    lane_id: Option<u32>,
+    s_m: Option<f64>,
+    d_m: Option<f64>,
+    interpolated: u8,
+}
+
+impl From<&urbanflow::dataset::TrackPoint> for PointRow {
+    fn from(p: &urbanflow::dataset::TrackPoint) -> Self {
+        PointRow {
+            track_id: p.track_id.0,
+            frame: p.frame,
+            x_m: p.x_m,
+            y_m: p.y_m,
+            vx_mps: p.vx_mps,
+            vy_mps: p.vy_mps,
+            ax_mps2: p.ax_mps2,
+            ay_mps2: p.ay_mps2,
+            heading_rad: p.heading_rad,
+            section_id: p.road.map(|r| r.section_id.0),
+            lane_id: p.road.map(|r| r.lane_id.0),
+            s_m: p.road.map(|r| r.s_m),
+            d_m: p.road.map(|r| r.d_m),
+            interpolated: p.interpolated as u8,
+        }
+    }
 }
 
 /// The report as a table.

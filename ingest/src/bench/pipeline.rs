@@ -62,10 +62,10 @@ pub fn run(
     let truth = urbanflow::truth::Truth::read(truth_dir)?;
     let video = TruthPaths::new(truth_dir).video();
     let (t, c) = (Instant::now(), crate::video::process_cpu_s());
-    let decode = crate::stabilize::bench::decode_fps(&video)?;
+    let decode = crate::bench::stabilize::decode_fps(&video)?;
     let decode_cpu_s = crate::video::process_cpu_s() - c;
     let decode_cores = decode_cpu_s / t.elapsed().as_secs_f64();
-    let decode_pass_cpu_s = decode_cpu_s / crate::stabilize::bench::DECODE_PASSES as f64;
+    let decode_pass_cpu_s = decode_cpu_s / crate::bench::stabilize::DECODE_PASSES as f64;
     let site = truth_dir.join("site.json");
     let tmp = std::env::temp_dir().join(format!("urbanflow-bench-{}", std::process::id()));
     let opts = RunOptions {

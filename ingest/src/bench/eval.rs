@@ -5,8 +5,8 @@
 //! without one, the truth positions are located with the recording's own site, so the
 //! lane figure then measures positions against lane boundaries only (`true_site` false).
 
-use crate::detect::bench::score_detections;
-use crate::stabilize::bench::corner_error_px;
+use crate::bench::detect::score_detections;
+use crate::bench::stabilize::corner_error_px;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use std::collections::HashSet;
@@ -96,27 +96,20 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
-/// Evaluates recording `id` of database `db` (files under `data_dir`) against `truth_dir`.
-pub async fn run(truth_dir: &Path, db: &Path, data_dir: &Path, id: i64) -> Result<EvalReport> {
-    let truth = Truth::read(truth_dir)?;
-    let store = Store::open_read_only(db).await?;
-    let rec = store.read_recording(RecordingId(id)).await;
-    store.close().await;
-    let rec = rec.with_context(|| format!("recording {id} of {}", db.display()))?;
-    if rec.meta.n_frames != truth.meta.n_frames {
-        bail!(
-            "recording {id} has {} frames, the truth in {} has {}: not the same video",
-            rec.meta.n_frames,
-            truth_dir.display(),
-            truth.meta.n_frames
-        );
-    }
-    let dir = data_dir.join(format!("recording={id}"));
+/// What a stored stabilization says against the truth.
+struct StabilizationErrors {
+    /// The corner error of every aligned frame but the reference, sorted, px.
+    errors_px: Vec<f64>,
+    /// The frames aligned.
+    aligned: HashSet<u32>,
+    /// Frames that could not be aligned.
+    failed: usize,
+}
 
-    // Stabilization.
-    let path = dir.join("stabilization.csv");
+/// The corner errors of a recording's `stabilization.csv` at `path` against the truth.
+fn stabilization_errors(path: &Path, truth: &Truth) -> Result<StabilizationErrors> {
     let mut rdr =
-        csv::Reader::from_path(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
     let (w, h) = (truth.meta.width as f64, truth.meta.height as f64);
     let mut errs = Vec::new();
     let mut aligned = HashSet::new();
@@ -139,6 +132,31 @@ pub async fn run(truth_dir: &Path, db: &Path, data_dir: &Path, id: i64) -> Resul
         }
     }
     errs.sort_by(f64::total_cmp);
+    Ok(StabilizationErrors {
+        errors_px: errs,
+        aligned,
+        failed,
+    })
+}
+
+/// Evaluates recording `id` of database `db` (files under `data_dir`) against `truth_dir`.
+pub async fn run(truth_dir: &Path, db: &Path, data_dir: &Path, id: i64) -> Result<EvalReport> {
+    let truth = Truth::read(truth_dir)?;
+    let store = Store::open_read_only(db).await?;
+    let rec = store.read_recording(RecordingId(id)).await;
+    store.close().await;
+    let rec = rec.with_context(|| format!("recording {id} of {}", db.display()))?;
+    if rec.meta.n_frames != truth.meta.n_frames {
+        bail!(
+            "recording {id} has {} frames, the truth in {} has {}: not the same video",
+            rec.meta.n_frames,
+            truth_dir.display(),
+            truth.meta.n_frames
+        );
+    }
+    let dir = data_dir.join(format!("recording={id}"));
+
+    let stab = stabilization_errors(&dir.join("stabilization.csv"), &truth)?;
 
     // Detection.
     let path = dir.join("detections.csv");
@@ -146,7 +164,7 @@ pub async fn run(truth_dir: &Path, db: &Path, data_dir: &Path, id: i64) -> Resul
         std::fs::File::open(&path).with_context(|| format!("cannot read {}", path.display()))?,
     )
     .with_context(|| format!("{} is not a detections CSV", path.display()))?;
-    let d = score_detections(&truth, &dets, &aligned, "stored");
+    let d = score_detections(&truth, &dets, &stab.aligned, "stored");
 
     // Tracking, in the truth's world frame.
     let site_path = dir.join("site.json");
@@ -159,13 +177,13 @@ pub async fn run(truth_dir: &Path, db: &Path, data_dir: &Path, id: i64) -> Resul
     reframe(
         &mut tracked.points,
         &site.world(),
-        &crate::track::world_of(&truth),
+        &crate::bench::track::world_of(&truth),
     );
     let (mot, matches) = evaluate_with_matches(
         &truth.tracks,
         &tracked,
         truth.meta.fps,
-        crate::track::MATCH_IOU,
+        crate::bench::track::MATCH_IOU,
     );
 
     // Labels and pairs.
@@ -191,9 +209,9 @@ pub async fn run(truth_dir: &Path, db: &Path, data_dir: &Path, id: i64) -> Resul
     Ok(EvalReport {
         recording: id,
         stabilization: StabilizationFigures {
-            corner_err_px_median: percentile(&errs, 0.5),
-            corner_err_px_p99: percentile(&errs, 0.99),
-            failed_frames: failed,
+            corner_err_px_median: percentile(&stab.errors_px, 0.5),
+            corner_err_px_p99: percentile(&stab.errors_px, 0.99),
+            failed_frames: stab.failed,
         },
         detection: DetectionFigures {
             precision: d.precision,

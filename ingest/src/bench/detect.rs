@@ -7,11 +7,11 @@
 //! Visible rows (gt `visible = 1`) are what recall counts; a detection matched to a
 //! hidden or mostly-outside vehicle, or centred on one, is neither right nor wrong.
 
-use super::VideoDetections;
+use crate::detect::VideoDetections;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use urbanflow::detection::Detection;
-use urbanflow::geometry::{Vec2, WorldFromRef, box_corners, convex_iou, point_in_convex};
+use urbanflow::geometry::{Vec2, WorldFromRef, convex_iou, point_in_convex};
 use urbanflow::truth::{TrackRow, Truth};
 use urbanflow::types::VehicleClass;
 
@@ -51,17 +51,6 @@ pub struct DetectReport {
     pub stabilize_s: f64,
     pub background_s: f64,
     pub detect_s: f64,
-}
-
-/// A truth vehicle's footprint in reference-frame pixels.
-pub fn truth_footprint(world: &WorldFromRef, r: &TrackRow) -> [Vec2; 4] {
-    box_corners(
-        Vec2::new(r.x_m, r.y_m),
-        r.heading_rad,
-        r.length_m,
-        r.width_m,
-    )
-    .map(|p| world.ref_from_world(p))
 }
 
 #[derive(Default)]
@@ -125,18 +114,30 @@ pub fn score_detections(
     for d in detections {
         by_frame.entry(d.frame).or_default().1.push(d);
     }
-    let (mut all, mut stopped, mut moving) = (Tally::default(), Tally::default(), Tally::default());
-    let mut classes: BTreeMap<VehicleClass, Tally> = BTreeMap::new();
-    let (mut tp, mut fp) = (0usize, 0usize);
-    let (mut unseen, mut low_iou) = (0usize, 0usize);
+    let mut scores = Scores::default();
     for (frame, (rows, dets)) in &by_frame {
-        if !scored_frames.contains(frame) {
-            continue;
+        if scored_frames.contains(frame) {
+            scores.add_frame(rows, dets, &world);
         }
-        let feet: Vec<[Vec2; 4]> = rows.iter().map(|r| truth_footprint(&world, r)).collect();
-        let boxes: Vec<[Vec2; 4]> = dets.iter().map(|d| d.corners()).collect();
+    }
+    scores.report(detector, scored_frames.len(), detections.len())
+}
+
+/// One frame's truth rows matched to its detections: greedily by IoU (≥ [`MATCH_IOU`]),
+/// one to one.
+struct FrameMatch {
+    /// Per truth row, its detection and their IoU.
+    row_match: Vec<Option<(usize, f64)>>,
+    /// Per detection, whether a truth row took it.
+    det_used: Vec<bool>,
+    /// Per truth row, the best IoU of any detection (matched or not).
+    best_iou: Vec<f64>,
+}
+
+impl FrameMatch {
+    fn of(feet: &[[Vec2; 4]], boxes: &[[Vec2; 4]]) -> FrameMatch {
         let mut cand: Vec<(f64, usize, usize)> = Vec::new();
-        let mut best_iou = vec![0.0f64; rows.len()];
+        let mut best_iou = vec![0.0f64; feet.len()];
         for (i, f) in feet.iter().enumerate() {
             for (j, b) in boxes.iter().enumerate() {
                 let iou = convex_iou(f, b);
@@ -147,26 +148,58 @@ pub fn score_detections(
             }
         }
         cand.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let mut row_match: Vec<Option<(usize, f64)>> = vec![None; rows.len()];
-        let mut det_used = vec![false; dets.len()];
+        let mut row_match: Vec<Option<(usize, f64)>> = vec![None; feet.len()];
+        let mut det_used = vec![false; boxes.len()];
         for (iou, i, j) in cand {
             if row_match[i].is_none() && !det_used[j] {
                 row_match[i] = Some((j, iou));
                 det_used[j] = true;
             }
         }
+        FrameMatch {
+            row_match,
+            det_used,
+            best_iou,
+        }
+    }
+}
+
+/// The tallies of [`score_detections`] over the frames scored so far.
+#[derive(Default)]
+struct Scores {
+    all: Tally,
+    stopped: Tally,
+    moving: Tally,
+    classes: BTreeMap<VehicleClass, Tally>,
+    /// Detections that found a visible vehicle, and those on no vehicle at all.
+    tp: usize,
+    fp: usize,
+    /// Visible rows missed with no overlapping detection, and found only below the IoU.
+    unseen: usize,
+    low_iou: usize,
+}
+
+impl Scores {
+    fn add_frame(&mut self, rows: &[&TrackRow], dets: &[&Detection], world: &WorldFromRef) {
+        let feet: Vec<[Vec2; 4]> = rows.iter().map(|r| r.footprint_ref_px(world)).collect();
+        let boxes: Vec<[Vec2; 4]> = dets.iter().map(|d| d.corners()).collect();
+        let FrameMatch {
+            row_match,
+            det_used,
+            best_iou,
+        } = FrameMatch::of(&feet, &boxes);
         for (i, r) in rows.iter().enumerate() {
             if r.visible == 0 {
                 continue;
             }
             let is_stopped = r.speed_mps < STOPPED_MPS;
-            let class = classes.entry(r.class).or_default();
+            let class = self.classes.entry(r.class).or_default();
             for t in [
-                &mut all,
+                &mut self.all,
                 if is_stopped {
-                    &mut stopped
+                    &mut self.stopped
                 } else {
-                    &mut moving
+                    &mut self.moving
                 },
                 class,
             ] {
@@ -181,9 +214,9 @@ pub fn score_detections(
             }
             if row_match[i].is_none() {
                 if best_iou[i] > 0.0 {
-                    low_iou += 1;
+                    self.low_iou += 1;
                 } else {
-                    unseen += 1;
+                    self.unseen += 1;
                 }
             }
         }
@@ -193,7 +226,7 @@ pub fn score_detections(
                     .iter()
                     .position(|m| m.is_some_and(|(k, _)| k == j));
                 if i.is_some_and(|i| rows[i].visible == 1) {
-                    tp += 1;
+                    self.tp += 1;
                 }
                 continue;
             }
@@ -202,49 +235,51 @@ pub fn score_detections(
                 .zip(&feet)
                 .any(|(r, f)| r.visible == 0 && point_in_convex(f, d.center()));
             if !on_hidden {
-                fp += 1;
+                self.fp += 1;
             }
         }
     }
-    let frames = scored_frames.len();
-    DetectReport {
-        detector: detector.to_string(),
-        frames,
-        truth_rows: all.rows,
-        detections: detections.len(),
-        precision: ratio(tp, tp + fp),
-        recall: all.recall(),
-        recall_stopped: stopped.recall(),
-        recall_moving: moving.recall(),
-        mean_iou: if all.found == 0 {
-            0.0
-        } else {
-            all.iou_sum / all.found as f64
-        },
-        fps: 0.0,
-        missed_unseen: unseen,
-        missed_low_iou: low_iou,
-        per_class: classes
-            .into_iter()
-            .map(|(c, t)| {
-                (
-                    c.as_str().to_string(),
-                    ClassResult {
-                        truth_rows: t.rows,
-                        recall: t.recall(),
-                        mean_iou: if t.found == 0 {
-                            0.0
-                        } else {
-                            t.iou_sum / t.found as f64
+
+    fn report(self, detector: &str, frames: usize, detections: usize) -> DetectReport {
+        let mean_iou = |t: &Tally| {
+            if t.found == 0 {
+                0.0
+            } else {
+                t.iou_sum / t.found as f64
+            }
+        };
+        DetectReport {
+            detector: detector.to_string(),
+            frames,
+            truth_rows: self.all.rows,
+            detections,
+            precision: ratio(self.tp, self.tp + self.fp),
+            recall: self.all.recall(),
+            recall_stopped: self.stopped.recall(),
+            recall_moving: self.moving.recall(),
+            mean_iou: mean_iou(&self.all),
+            fps: 0.0,
+            missed_unseen: self.unseen,
+            missed_low_iou: self.low_iou,
+            per_class: self
+                .classes
+                .into_iter()
+                .map(|(c, t)| {
+                    (
+                        c.as_str().to_string(),
+                        ClassResult {
+                            truth_rows: t.rows,
+                            recall: t.recall(),
+                            mean_iou: mean_iou(&t),
+                            class_accuracy: ratio(t.right_class, t.found),
                         },
-                        class_accuracy: ratio(t.right_class, t.found),
-                    },
-                )
-            })
-            .collect(),
-        stabilize_s: 0.0,
-        background_s: 0.0,
-        detect_s: 0.0,
+                    )
+                })
+                .collect(),
+            stabilize_s: 0.0,
+            background_s: 0.0,
+            detect_s: 0.0,
+        }
     }
 }
 

@@ -2,8 +2,8 @@
 //! synthetic recording — speed (and its ratio to decode-only throughput of the same file,
 //! measured in the same run), corner error, SSIM over the road, failed frames.
 
-use super::{Method, Stabilization, stabilize_video};
 use crate::cvmat::mat_from_homography;
+use crate::stabilize::{Method, Stabilization, stabilize_video};
 use crate::video::FrameSource;
 use anyhow::Result;
 use opencv::core::{self, Mat, Point, Scalar, Size};
@@ -231,7 +231,11 @@ pub fn run(dir: &Path, configs: &[(Method, u32)]) -> Result<BenchReport> {
         });
     }
     Ok(BenchReport {
-        default: format!("{}/{}", Method::Klt.name(), super::DEFAULT_DOWNSAMPLE),
+        default: format!(
+            "{}/{}",
+            Method::Klt.name(),
+            crate::stabilize::DEFAULT_DOWNSAMPLE
+        ),
         decode_fps: decode,
         frames: truth.homographies.len(),
         methods,
