@@ -98,32 +98,77 @@ pub fn evaluate(
     pairs: &[InteractionPair],
     matches: &Matches,
 ) -> LabelReport {
-    let sections = section_map(site, true_site);
-    let track_of: HashMap<TrackId, &Track> = tracks.iter().map(|t| (t.track_id, t)).collect();
-    // Each track stands for the truth vehicle it matched most often; each truth vehicle
-    // is represented by the track that stood for it most often (a vehicle whose track
-    // broke keeps the piece that followed it longest).
-    let mut counts: HashMap<(TrackId, i64), usize> = HashMap::new();
-    for (_, g, h) in &matches.rows {
-        *counts.entry((*h, *g)).or_default() += 1;
+    let ids = Identities::of(matches);
+    let (crossing, right) = score_maneuvers(truth, true_site, tracks, &ids);
+    let (n, sec_ok, lane_ok) = score_road_positions(truth, true_site, site, points, matches);
+    let (matched, first_ok, pet_err) = score_pairs(truth, pairs, &ids);
+    LabelReport {
+        maneuver_accuracy: ratio(right, crossing),
+        crossing_vehicles: crossing,
+        section_accuracy: ratio(sec_ok, n),
+        lane_accuracy: ratio(lane_ok, n),
+        matched_points: n,
+        pair_precision: ratio(matched, pairs.len()),
+        pair_recall: ratio(matched, truth.pairs.len()),
+        first_through_accuracy: ratio(first_ok, matched),
+        pet_mae_s: if matched == 0 {
+            0.0
+        } else {
+            pet_err / matched as f64
+        },
+        truth_pairs: truth.pairs.len(),
+        pairs: pairs.len(),
+        matched_pairs: matched,
     }
-    let mut truth_of: HashMap<TrackId, (i64, usize)> = HashMap::new();
-    for (&(h, g), &n) in &counts {
-        let e = truth_of.entry(h).or_insert((g, 0));
-        if n > e.1 || (n == e.1 && g < e.0) {
-            *e = (g, n);
-        }
-    }
-    let mut representative: HashMap<i64, (TrackId, usize)> = HashMap::new();
-    for (&h, &(g, n)) in &truth_of {
-        let e = representative.entry(g).or_insert((h, 0));
-        if n > e.1 || (n == e.1 && h < e.0) {
-            *e = (h, n);
-        }
-    }
-    let truth_of: HashMap<TrackId, i64> = truth_of.into_iter().map(|(h, (g, _))| (h, g)).collect();
+}
 
-    // Maneuvers: truth vehicles whose visible path crosses the box.
+/// Which truth vehicle each track stands for, and which track represents each truth
+/// vehicle.
+struct Identities {
+    /// Each track stands for the truth vehicle it matched most often.
+    truth_of: HashMap<TrackId, i64>,
+    /// Each truth vehicle is represented by the track that stood for it most often (a
+    /// vehicle whose track broke keeps the piece that followed it longest).
+    representative: HashMap<i64, (TrackId, usize)>,
+}
+
+impl Identities {
+    fn of(matches: &Matches) -> Identities {
+        let mut counts: HashMap<(TrackId, i64), usize> = HashMap::new();
+        for (_, g, h) in &matches.rows {
+            *counts.entry((*h, *g)).or_default() += 1;
+        }
+        let mut truth_of: HashMap<TrackId, (i64, usize)> = HashMap::new();
+        for (&(h, g), &n) in &counts {
+            let e = truth_of.entry(h).or_insert((g, 0));
+            if n > e.1 || (n == e.1 && g < e.0) {
+                *e = (g, n);
+            }
+        }
+        let mut representative: HashMap<i64, (TrackId, usize)> = HashMap::new();
+        for (&h, &(g, n)) in &truth_of {
+            let e = representative.entry(g).or_insert((h, 0));
+            if n > e.1 || (n == e.1 && h < e.0) {
+                *e = (h, n);
+            }
+        }
+        let truth_of = truth_of.into_iter().map(|(h, (g, _))| (h, g)).collect();
+        Identities {
+            truth_of,
+            representative,
+        }
+    }
+}
+
+/// Maneuvers: of the truth vehicles whose visible path crosses the box, (how many, how
+/// many whose representative track has their maneuver).
+fn score_maneuvers(
+    truth: &Truth,
+    true_site: &SiteModel,
+    tracks: &[Track],
+    ids: &Identities,
+) -> (usize, usize) {
+    let track_of: HashMap<TrackId, &Track> = tracks.iter().map(|t| (t.track_id, t)).collect();
     let mut rows_by_track: HashMap<i64, Vec<&TrackRow>> = HashMap::new();
     for r in truth.tracks.iter().filter(|r| r.visible == 1) {
         rows_by_track.entry(r.track_id).or_default().push(r);
@@ -155,7 +200,8 @@ pub fn evaluate(
             continue;
         }
         crossing += 1;
-        let ours = representative
+        let ours = ids
+            .representative
             .get(&m.track_id)
             .and_then(|(h, _)| track_of.get(h))
             .and_then(|t| t.maneuver);
@@ -163,8 +209,19 @@ pub fn evaluate(
             right += 1;
         }
     }
+    (crossing, right)
+}
 
-    // Sections and lanes on matched rows.
+/// Sections and lanes on matched rows: (rows with a true road position, right
+/// section, right section and lane).
+fn score_road_positions(
+    truth: &Truth,
+    true_site: &SiteModel,
+    site: &SiteModel,
+    points: &[TrackPoint],
+    matches: &Matches,
+) -> (usize, usize, usize) {
+    let sections = section_map(site, true_site);
     let truth_row: HashMap<(u32, i64), &TrackRow> = truth
         .tracks
         .iter()
@@ -197,8 +254,13 @@ pub fn evaluate(
             }
         }
     }
+    (n, sec_ok, lane_ok)
+}
 
-    // Pairs.
+/// Pairs: (truth pairs found, of them with the right first through, the sum of their
+/// PET errors, s).
+fn score_pairs(truth: &Truth, pairs: &[InteractionPair], ids: &Identities) -> (usize, usize, f64) {
+    let truth_of = &ids.truth_of;
     let key = |a: i64, b: i64| (a.min(b), a.max(b));
     let truth_pairs: HashMap<(i64, i64), &crate::truth::PairRow> = truth
         .pairs
@@ -224,22 +286,5 @@ pub fn evaluate(
         }
         pet_err += (p.pet_s - t.pet_s).abs();
     }
-    LabelReport {
-        maneuver_accuracy: ratio(right, crossing),
-        crossing_vehicles: crossing,
-        section_accuracy: ratio(sec_ok, n),
-        lane_accuracy: ratio(lane_ok, n),
-        matched_points: n,
-        pair_precision: ratio(matched, pairs.len()),
-        pair_recall: ratio(matched, truth.pairs.len()),
-        first_through_accuracy: ratio(first_ok, matched),
-        pet_mae_s: if matched == 0 {
-            0.0
-        } else {
-            pet_err / matched as f64
-        },
-        truth_pairs: truth.pairs.len(),
-        pairs: pairs.len(),
-        matched_pairs: matched,
-    }
+    (matched, first_ok, pet_err)
 }

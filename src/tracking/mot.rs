@@ -100,7 +100,64 @@ pub fn evaluate_with_matches(
     fps: f64,
     match_iou: f64,
 ) -> (MotReport, Matches) {
-    let mut matches = Matches::default();
+    let mut c = Clear::default();
+    for (rows, hyps) in frames_of(truth, tracked).values() {
+        c.frame(rows, hyps, match_iou);
+    }
+    let (idtp, assignment) = id_assignment(&c.status, &c.pair_hits, tracked);
+    let mut matches = c.matches;
+    matches.tracks = assignment;
+    let coverage = Coverage::of(&c.status);
+    let n_gt_tracks = c.status.len();
+    let (n_rows, n_matched) = (c.n_rows, c.n_matched);
+    let share = |k: usize, n: usize| if n == 0 { 0.0 } else { k as f64 / n as f64 };
+    let (jerk_raw, jerk_smooth) = jerks(tracked, fps);
+    let report = MotReport {
+        mota: if n_rows == 0 {
+            0.0
+        } else {
+            1.0 - (c.misses + c.false_positives + c.switches) as f64 / n_rows as f64
+        },
+        idf1: if n_rows + c.n_hyp_counted == 0 {
+            0.0
+        } else {
+            2.0 * idtp / (n_rows + c.n_hyp_counted) as f64
+        },
+        id_switches: c.switches,
+        fragmentations: coverage.fragmentations,
+        mostly_tracked: share(coverage.mostly_tracked, n_gt_tracks),
+        mostly_lost: share(coverage.mostly_lost, n_gt_tracks),
+        truth_tracks: n_gt_tracks,
+        tracks: tracked.tracks.len(),
+        truth_rows: n_rows,
+        misses: c.misses,
+        false_positives: c.false_positives,
+        pos_rmse_m: rms(c.se_pos, n_matched),
+        speed_rmse_mps: rms(c.se_speed, n_matched),
+        heading_rmse_deg: rms(c.se_head, n_matched),
+        mean_iou: if n_matched == 0 {
+            0.0
+        } else {
+            c.iou_sum / n_matched as f64
+        },
+        jerk_raw_mps3: jerk_raw,
+        jerk_smoothed_mps3: jerk_smooth,
+    };
+    (report, matches)
+}
+
+/// Fallback footprint of a track without a size of its own (length, width), m.
+const DEFAULT_TRACK_SIZE_M: (f64, f64) = (4.5, 1.8);
+
+/// Beyond its length plus this, a track's point is too far from a truth vehicle to
+/// overlap it (the IoU is not computed), m.
+const MATCH_REACH_BEYOND_LENGTH_M: f64 = 12.0;
+
+/// Each frame's truth rows and track points (as boxes).
+fn frames_of<'a>(
+    truth: &'a [TrackRow],
+    tracked: &Tracked,
+) -> BTreeMap<u32, (Vec<&'a TrackRow>, Vec<Hyp>)> {
     let size: HashMap<TrackId, (f64, f64)> = tracked
         .tracks
         .iter()
@@ -111,7 +168,10 @@ pub fn evaluate_with_matches(
         frames.entry(r.frame).or_default().0.push(r);
     }
     for p in &tracked.points {
-        let (l, w) = size.get(&p.track_id).copied().unwrap_or((4.5, 1.8));
+        let (l, w) = size
+            .get(&p.track_id)
+            .copied()
+            .unwrap_or(DEFAULT_TRACK_SIZE_M);
         let center = Vec2::new(p.x_m, p.y_m);
         frames.entry(p.frame).or_default().1.push(Hyp {
             track: p.track_id,
@@ -121,18 +181,46 @@ pub fn evaluate_with_matches(
             heading: p.heading_rad,
         });
     }
+    frames
+}
 
-    let mut last_match: HashMap<i64, TrackId> = HashMap::new();
-    // Per truth track, in frame order, whether each visible row was matched.
-    let mut status: HashMap<i64, Vec<bool>> = HashMap::new();
-    let mut pair_hits: HashMap<(i64, TrackId), usize> = HashMap::new();
-    let (mut misses, mut fps_count, mut switches, mut n_hyp_counted) = (0usize, 0, 0, 0);
-    let (mut se_pos, mut se_speed, mut se_head, mut iou_sum, mut n_matched) =
-        (0.0, 0.0, 0.0, 0.0, 0usize);
-    let mut n_rows = 0usize;
-    for (rows, hyps) in frames.values() {
+/// The CLEAR-MOT tallies over the frames seen so far.
+#[derive(Default)]
+struct Clear {
+    matches: Matches,
+    last_match: HashMap<i64, TrackId>,
+    /// Per truth track, in frame order, whether each visible row was matched.
+    status: HashMap<i64, Vec<bool>>,
+    /// Frames in which a truth vehicle and a track overlapped (for IDF1).
+    pair_hits: HashMap<(i64, TrackId), usize>,
+    misses: usize,
+    false_positives: usize,
+    switches: usize,
+    /// Track points that count for IDF1 (not on hidden vehicles).
+    n_hyp_counted: usize,
+    /// Squared errors on matched rows: position, speed, heading.
+    se_pos: f64,
+    se_speed: f64,
+    se_head: f64,
+    iou_sum: f64,
+    n_matched: usize,
+    /// Visible truth rows.
+    n_rows: usize,
+}
+
+/// One frame's matching: per truth row its point, per point whether it was taken.
+struct FrameMatch {
+    gt_match: Vec<Option<usize>>,
+    hyp_used: Vec<bool>,
+}
+
+impl Clear {
+    fn frame(&mut self, rows: &[&TrackRow], hyps: &[Hyp], match_iou: f64) {
         let gt_corners: Vec<[Vec2; 4]> = rows.iter().map(|r| truth_corners(r)).collect();
-        let reach: Vec<f64> = rows.iter().map(|r| r.length_m + 12.0).collect();
+        let reach: Vec<f64> = rows
+            .iter()
+            .map(|r| r.length_m + MATCH_REACH_BEYOND_LENGTH_M)
+            .collect();
         let iou: Vec<Vec<f64>> = rows
             .iter()
             .enumerate()
@@ -143,11 +231,23 @@ pub fn evaluate_with_matches(
                     .collect()
             })
             .collect();
+        let m = self.assign_frame(rows, hyps, &iou, match_iou);
+        self.count_rows(rows, hyps, &iou, &m, match_iou);
+        self.count_points(rows, hyps, &gt_corners, &m);
+    }
+
+    /// Last frame's matches that still hold kept, the rest by minimum cost.
+    fn assign_frame(
+        &self,
+        rows: &[&TrackRow],
+        hyps: &[Hyp],
+        iou: &[Vec<f64>],
+        match_iou: f64,
+    ) -> FrameMatch {
         let mut gt_match: Vec<Option<usize>> = vec![None; rows.len()];
         let mut hyp_used = vec![false; hyps.len()];
-        // Keep last frame's matches that still hold.
         for (i, r) in rows.iter().enumerate() {
-            if let Some(prev) = last_match.get(&r.track_id)
+            if let Some(prev) = self.last_match.get(&r.track_id)
                 && let Some(j) = hyps.iter().position(|h| h.track == *prev)
                 && !hyp_used[j]
                 && iou[i][j] >= match_iou
@@ -156,7 +256,6 @@ pub fn evaluate_with_matches(
                 hyp_used[j] = true;
             }
         }
-        // The rest by minimum cost.
         let free_gt: Vec<usize> = (0..rows.len()).filter(|&i| gt_match[i].is_none()).collect();
         let free_hyp: Vec<usize> = (0..hyps.len()).filter(|&j| !hyp_used[j]).collect();
         let cost: Vec<f64> = free_gt
@@ -168,71 +267,104 @@ pub fn evaluate_with_matches(
             gt_match[free_gt[a]] = Some(free_hyp[b]);
             hyp_used[free_hyp[b]] = true;
         }
-        // Count.
-        let mut hyp_ignored = vec![false; hyps.len()];
+        FrameMatch { gt_match, hyp_used }
+    }
+
+    /// Misses, matches, switches and state errors of the visible truth rows.
+    fn count_rows(
+        &mut self,
+        rows: &[&TrackRow],
+        hyps: &[Hyp],
+        iou: &[Vec<f64>],
+        m: &FrameMatch,
+        match_iou: f64,
+    ) {
         for (i, r) in rows.iter().enumerate() {
             if r.visible == 0 {
-                if let Some(j) = gt_match[i] {
-                    hyp_ignored[j] = true;
-                }
                 continue;
             }
-            n_rows += 1;
+            self.n_rows += 1;
             for (j, h) in hyps.iter().enumerate() {
                 if iou[i][j] >= match_iou {
-                    *pair_hits.entry((r.track_id, h.track)).or_default() += 1;
+                    *self.pair_hits.entry((r.track_id, h.track)).or_default() += 1;
                 }
             }
-            let st = status.entry(r.track_id).or_default();
-            match gt_match[i] {
+            let st = self.status.entry(r.track_id).or_default();
+            match m.gt_match[i] {
                 None => {
-                    misses += 1;
+                    self.misses += 1;
                     st.push(false);
                 }
                 Some(j) => {
                     st.push(true);
                     let h = &hyps[j];
-                    matches.rows.push((r.frame, r.track_id, h.track));
-                    if let Some(&before) = last_match.get(&r.track_id)
+                    self.matches.rows.push((r.frame, r.track_id, h.track));
+                    if let Some(&before) = self.last_match.get(&r.track_id)
                         && before != h.track
                     {
-                        switches += 1;
-                        matches
+                        self.switches += 1;
+                        self.matches
                             .switches
                             .push((r.frame, r.track_id, before, h.track));
                     }
-                    last_match.insert(r.track_id, h.track);
-                    n_matched += 1;
-                    iou_sum += iou[i][j];
-                    se_pos += (h.center - Vec2::new(r.x_m, r.y_m)).norm_squared();
-                    se_speed += (h.speed - r.speed_mps).powi(2);
-                    se_head += wrap_angle(h.heading - r.heading_rad).to_degrees().powi(2);
+                    self.last_match.insert(r.track_id, h.track);
+                    self.n_matched += 1;
+                    self.iou_sum += iou[i][j];
+                    self.se_pos += (h.center - Vec2::new(r.x_m, r.y_m)).norm_squared();
+                    self.se_speed += (h.speed - r.speed_mps).powi(2);
+                    self.se_head += wrap_angle(h.heading - r.heading_rad).to_degrees().powi(2);
                 }
+            }
+        }
+    }
+
+    /// The track points that count, and the false positives among them: a point matched
+    /// to a hidden vehicle, or unmatched on one, is neither.
+    fn count_points(
+        &mut self,
+        rows: &[&TrackRow],
+        hyps: &[Hyp],
+        gt_corners: &[[Vec2; 4]],
+        m: &FrameMatch,
+    ) {
+        let mut hyp_ignored = vec![false; hyps.len()];
+        for (i, r) in rows.iter().enumerate() {
+            if r.visible == 0
+                && let Some(j) = m.gt_match[i]
+            {
+                hyp_ignored[j] = true;
             }
         }
         for (j, h) in hyps.iter().enumerate() {
             let on_hidden = rows
                 .iter()
-                .zip(&gt_corners)
+                .zip(gt_corners)
                 .any(|(r, c)| r.visible == 0 && point_in_convex(c, h.center));
-            if hyp_ignored[j] || (!hyp_used[j] && on_hidden) {
+            if hyp_ignored[j] || (!m.hyp_used[j] && on_hidden) {
                 continue;
             }
-            n_hyp_counted += 1;
-            if !hyp_used[j] {
-                fps_count += 1;
+            self.n_hyp_counted += 1;
+            if !m.hyp_used[j] {
+                self.false_positives += 1;
             }
         }
     }
+}
 
-    // IDF1: the one-to-one truth-to-track assignment with the most frames in common.
+/// IDF1's one-to-one truth-to-track assignment with the most frames in common: the
+/// frames it gets right (IDTP) and the assignment.
+fn id_assignment(
+    status: &HashMap<i64, Vec<bool>>,
+    pair_hits: &HashMap<(i64, TrackId), usize>,
+    tracked: &Tracked,
+) -> (f64, HashMap<i64, TrackId>) {
     let gt_ids: Vec<i64> = status.keys().copied().collect();
     let hyp_ids: Vec<TrackId> = tracked.tracks.iter().map(|t| t.track_id).collect();
     let hyp_col: HashMap<TrackId, usize> =
         hyp_ids.iter().enumerate().map(|(k, id)| (*id, k)).collect();
     let gt_row: HashMap<i64, usize> = gt_ids.iter().enumerate().map(|(k, id)| (*id, k)).collect();
     let mut cost = vec![0.0; gt_ids.len() * hyp_ids.len()];
-    for ((g, h), n) in &pair_hits {
+    for ((g, h), n) in pair_hits {
         if let (Some(&r), Some(&c)) = (gt_row.get(g), hyp_col.get(h)) {
             cost[r * hyp_ids.len() + c] = -(*n as f64);
         }
@@ -242,77 +374,58 @@ pub fn evaluate_with_matches(
         .iter()
         .map(|&(r, c)| -cost[r * hyp_ids.len() + c])
         .sum();
-    matches.tracks = assignment
+    let tracks = assignment
         .into_iter()
         .map(|(r, c)| (gt_ids[r], hyp_ids[c]))
         .collect();
+    (idtp, tracks)
+}
 
-    let mut frags = 0;
-    let (mut mt, mut ml) = (0usize, 0usize);
-    for st in status.values() {
-        let share = st.iter().filter(|&&m| m).count() as f64 / st.len() as f64;
-        if share >= 0.8 {
-            mt += 1;
-        } else if share <= 0.2 {
-            ml += 1;
-        }
-        // An interruption of a tracked stretch that is taken up again later.
-        let mut was = false;
-        let mut gap = false;
-        for &m in st {
-            if m {
-                if gap {
-                    frags += 1;
+/// Matched in at least this share of its visible frames, a truth track is mostly
+/// tracked...
+const MOSTLY_TRACKED_SHARE: f64 = 0.8;
+/// ...and in at most this share, mostly lost.
+const MOSTLY_LOST_SHARE: f64 = 0.2;
+
+/// How well the truth tracks were covered.
+struct Coverage {
+    /// Interruptions of a tracked stretch taken up again later.
+    fragmentations: usize,
+    mostly_tracked: usize,
+    mostly_lost: usize,
+}
+
+impl Coverage {
+    fn of(status: &HashMap<i64, Vec<bool>>) -> Coverage {
+        let mut frags = 0;
+        let (mut mt, mut ml) = (0usize, 0usize);
+        for st in status.values() {
+            let share = st.iter().filter(|&&m| m).count() as f64 / st.len() as f64;
+            if share >= MOSTLY_TRACKED_SHARE {
+                mt += 1;
+            } else if share <= MOSTLY_LOST_SHARE {
+                ml += 1;
+            }
+            let mut was = false;
+            let mut gap = false;
+            for &m in st {
+                if m {
+                    if gap {
+                        frags += 1;
+                    }
+                    was = true;
+                    gap = false;
+                } else if was {
+                    gap = true;
                 }
-                was = true;
-                gap = false;
-            } else if was {
-                gap = true;
             }
         }
+        Coverage {
+            fragmentations: frags,
+            mostly_tracked: mt,
+            mostly_lost: ml,
+        }
     }
-    let n_gt_tracks = status.len();
-    let (jerk_raw, jerk_smooth) = jerks(tracked, fps);
-    let report = MotReport {
-        mota: if n_rows == 0 {
-            0.0
-        } else {
-            1.0 - (misses + fps_count + switches) as f64 / n_rows as f64
-        },
-        idf1: if n_rows + n_hyp_counted == 0 {
-            0.0
-        } else {
-            2.0 * idtp / (n_rows + n_hyp_counted) as f64
-        },
-        id_switches: switches,
-        fragmentations: frags,
-        mostly_tracked: if n_gt_tracks == 0 {
-            0.0
-        } else {
-            mt as f64 / n_gt_tracks as f64
-        },
-        mostly_lost: if n_gt_tracks == 0 {
-            0.0
-        } else {
-            ml as f64 / n_gt_tracks as f64
-        },
-        truth_tracks: n_gt_tracks,
-        tracks: tracked.tracks.len(),
-        truth_rows: n_rows,
-        misses,
-        false_positives: fps_count,
-        pos_rmse_m: rms(se_pos, n_matched),
-        speed_rmse_mps: rms(se_speed, n_matched),
-        heading_rmse_deg: rms(se_head, n_matched),
-        mean_iou: if n_matched == 0 {
-            0.0
-        } else {
-            iou_sum / n_matched as f64
-        },
-        jerk_raw_mps3: jerk_raw,
-        jerk_smoothed_mps3: jerk_smooth,
-    };
-    (report, matches)
 }
 
 /// RMS jerk of the raw centres and of the smoothed ones, over every run of four
