@@ -430,14 +430,110 @@ fn object(props: Value, required: &[&str]) -> Value {
     json!({"type": "object", "properties": props, "required": required})
 }
 
+/// The small schemas the others are built of.
+struct Parts {
+    int: Value,
+    num: Value,
+    string: Value,
+    nullable_int: Value,
+    maneuver: Value,
+    counts: Value,
+    next: Value,
+}
+
+impl Parts {
+    fn new() -> Parts {
+        Parts {
+            int: json!({"type": "integer"}),
+            num: json!({"type": "number"}),
+            string: json!({"type": "string"}),
+            nullable_int: json!({"type": ["integer", "null"]}),
+            maneuver: json!({"type": ["string", "null"], "enum": names(Maneuver::ALL, Maneuver::as_str).into_iter().map(Value::from).chain([Value::Null]).collect::<Vec<_>>()}),
+            counts: json!({"type": "object", "additionalProperties": {"type": "integer"}}),
+            next: json!({"type": ["string", "null"], "description": "The next page's URL; null on the last page."}),
+        }
+    }
+}
+
+/// `components`: every schema the operations refer to, group by group.
 fn components() -> Value {
-    let int = json!({"type": "integer"});
-    let num = json!({"type": "number"});
-    let string = json!({"type": "string"});
-    let nullable_int = json!({"type": ["integer", "null"]});
-    let maneuver = json!({"type": ["string", "null"], "enum": names(Maneuver::ALL, Maneuver::as_str).into_iter().map(Value::from).chain([Value::Null]).collect::<Vec<_>>()});
-    let counts = json!({"type": "object", "additionalProperties": {"type": "integer"}});
-    let next = json!({"type": ["string", "null"], "description": "The next page's URL; null on the last page."});
+    let p = Parts::new();
+    let mut schemas = serde_json::Map::new();
+    for group in [
+        service_schemas(&p),
+        recording_schemas(&p),
+        track_schemas(&p),
+        pair_schemas(&p),
+        // The document itself.
+        json!({"OpenApi": {"type": "object"}}),
+        prediction_schemas(&p),
+    ] {
+        if let Value::Object(group) = group {
+            schemas.extend(group);
+        }
+    }
+    json!({ "schemas": schemas })
+}
+
+/// The schemas of the errors and of the health check.
+fn service_schemas(p: &Parts) -> Value {
+    let Parts {
+        int, num, string, ..
+    } = p;
+    json!({
+        "Error": object(json!({"error": object(json!({"code": string, "message": string}), &["code", "message"])}), &["error"]),
+        "Health": object(json!({"status": string, "version": string, "schema_version": int, "prediction_model": {"type": ["object", "null"], "description": "The model the prediction endpoints answer with (null until `urbanflow train` records one).", "properties": {"version": string, "history_s": num, "horizon_s": num}}}), &["status", "version", "schema_version", "prediction_model"]),
+    })
+}
+
+/// The schemas of the recordings: their list and one in full.
+fn recording_schemas(p: &Parts) -> Value {
+    let Parts {
+        int,
+        num,
+        string,
+        nullable_int,
+        counts,
+        ..
+    } = p;
+    let summary = object(
+        json!({"id": int, "site": string, "name": string, "fps": num, "n_frames": int, "duration_s": num, "n_tracks": int, "n_pairs": int, "created_at": string}),
+        &[
+            "id",
+            "site",
+            "name",
+            "fps",
+            "n_frames",
+            "duration_s",
+            "n_tracks",
+            "n_pairs",
+        ],
+    );
+    json!({
+        "RecordingSummary": summary,
+        "RecordingList": object(json!({"recordings": {"type": "array", "items": {"$ref": "#/components/schemas/RecordingSummary"}}}), &["recordings"]),
+        "Recording": object(json!({
+            "id": int, "site": string, "name": string, "created_at": string,
+            "fps": num, "n_frames": int, "duration_s": num, "width_px": int, "height_px": int,
+            "m_per_px": num, "center_ref_px": {"type": "array", "items": num},
+            "start_time_ms": nullable_int, "n_tracks": int, "n_points": int,
+            "maneuvers": counts, "classes": counts, "pairs": counts,
+            "tool_version": string, "config": {"type": "object"},
+        }), &["id", "site", "fps", "n_frames", "duration_s", "m_per_px", "maneuvers", "pairs"]),
+    })
+}
+
+/// The schemas of the tracks, their points (as objects and as columns), their pages and
+/// the vehicles of a frame.
+fn track_schemas(p: &Parts) -> Value {
+    let Parts {
+        int,
+        num,
+        nullable_int,
+        maneuver,
+        next,
+        ..
+    } = p;
     let track = object(
         json!({
             "id": {"type": "integer", "description": "Database-wide id: recording × 1000000 + track_id."},
@@ -483,6 +579,47 @@ fn components() -> Value {
             "interpolated",
         ],
     );
+    let with_points = json!({"allOf": [{"$ref": "#/components/schemas/Track"}, object(json!({"points": {"$ref": "#/components/schemas/PointColumns"}}), &["points"])]});
+    json!({
+        "Track": track,
+        "TrackPoint": point,
+        "PointColumns": point_columns_schema(p),
+        "TrackDetail": {"oneOf": [{"$ref": "#/components/schemas/Track"}, {"$ref": "#/components/schemas/TrackWithPoints"}]},
+        "TrackWithPoints": with_points,
+        "TrackPage": object(json!({"recording_id": int, "tracks": {"type": "array", "items": {"$ref": "#/components/schemas/Track"}}, "next": next}), &["recording_id", "tracks", "next"]),
+        "Frame": object(json!({"recording_id": int, "frame": int, "time_s": num, "vehicles": {"type": "array", "items": {"allOf": [{"$ref": "#/components/schemas/Track"}, object(json!({"state": {"$ref": "#/components/schemas/TrackPoint"}}), &["state"])]}}}), &["recording_id", "frame", "time_s", "vehicles"]),
+    })
+}
+
+/// A track's points as columns ([`POINT_COLUMNS`]), as `?points=true` answers them.
+fn point_columns_schema(p: &Parts) -> Value {
+    let Parts {
+        int, nullable_int, ..
+    } = p;
+    let column = |items: Value| json!({"type": "array", "items": items});
+    let mut columns = serde_json::Map::new();
+    columns.insert("n_points".into(), int.clone());
+    for name in POINT_COLUMNS {
+        let items = match name {
+            "frame" => int.clone(),
+            "section_id" | "lane_id" => nullable_int.clone(),
+            "interpolated" => json!({"type": "boolean"}),
+            _ => json!({"type": ["number", "null"]}),
+        };
+        columns.insert(name.into(), column(items));
+    }
+    let mut required: Vec<&str> = vec!["n_points"];
+    required.extend(POINT_COLUMNS);
+    let mut o = object(Value::Object(columns), &required);
+    o["description"] = json!(
+        "A track's points as columns, one array per field, all of length n_points, in frame order. Metres, m/s and m/s² are rounded to 3 decimals, headings to 4 decimals of a radian; the exports keep full precision. Road coordinates are null off the road."
+    );
+    o
+}
+
+/// The schemas of the pairs: one, a page of them, and one with its two vehicles.
+fn pair_schemas(p: &Parts) -> Value {
+    let Parts { int, num, next, .. } = p;
     let pair = object(
         json!({
             "id": int, "recording_id": int,
@@ -502,6 +639,25 @@ fn components() -> Value {
             "pet_s",
         ],
     );
+    json!({
+        "Pair": pair,
+        "PairPage": object(json!({"pairs": {"type": "array", "items": {"$ref": "#/components/schemas/Pair"}}, "next": next}), &["pairs", "next"]),
+        "PairDetail": {"allOf": [{"$ref": "#/components/schemas/Pair"}, object(json!({
+            "window": object(json!({"from_frame": int, "to_frame": int}), &["from_frame", "to_frame"]),
+            "vehicles": {"type": "array", "minItems": 2, "maxItems": 2, "items": {"$ref": "#/components/schemas/TrackWithPoints"}},
+        }), &["window", "vehicles"])]},
+    })
+}
+
+/// The schemas of the prediction endpoints.
+fn prediction_schemas(p: &Parts) -> Value {
+    let Parts {
+        int,
+        num,
+        string,
+        maneuver,
+        ..
+    } = p;
     let vehicle_state = {
         let mut o = object(
             json!({
@@ -534,84 +690,6 @@ fn components() -> Value {
             "trajectory",
         ],
     );
-    let with_points = json!({"allOf": [{"$ref": "#/components/schemas/Track"}, object(json!({"points": {"$ref": "#/components/schemas/PointColumns"}}), &["points"])]});
-    let column = |items: Value| json!({"type": "array", "items": items});
-    let mut columns = serde_json::Map::new();
-    columns.insert("n_points".into(), int.clone());
-    for name in POINT_COLUMNS {
-        let items = match name {
-            "frame" => int.clone(),
-            "section_id" | "lane_id" => nullable_int.clone(),
-            "interpolated" => json!({"type": "boolean"}),
-            _ => json!({"type": ["number", "null"]}),
-        };
-        columns.insert(name.into(), column(items));
-    }
-    let mut required: Vec<&str> = vec!["n_points"];
-    required.extend(POINT_COLUMNS);
-    let point_columns = {
-        let mut o = object(Value::Object(columns), &required);
-        o["description"] = json!(
-            "A track's points as columns, one array per field, all of length n_points, in frame order. Metres, m/s and m/s² are rounded to 3 decimals, headings to 4 decimals of a radian; the exports keep full precision. Road coordinates are null off the road."
-        );
-        o
-    };
-    let summary = object(
-        json!({"id": int, "site": string, "name": string, "fps": num, "n_frames": int, "duration_s": num, "n_tracks": int, "n_pairs": int, "created_at": string}),
-        &[
-            "id",
-            "site",
-            "name",
-            "fps",
-            "n_frames",
-            "duration_s",
-            "n_tracks",
-            "n_pairs",
-        ],
-    );
-    let mut all = json!({"schemas": {
-        "Error": object(json!({"error": object(json!({"code": string, "message": string}), &["code", "message"])}), &["error"]),
-        "Health": object(json!({"status": string, "version": string, "schema_version": int, "prediction_model": {"type": ["object", "null"], "description": "The model the prediction endpoints answer with (null until `urbanflow train` records one).", "properties": {"version": string, "history_s": num, "horizon_s": num}}}), &["status", "version", "schema_version", "prediction_model"]),
-        "RecordingSummary": summary,
-        "RecordingList": object(json!({"recordings": {"type": "array", "items": {"$ref": "#/components/schemas/RecordingSummary"}}}), &["recordings"]),
-        "Recording": object(json!({
-            "id": int, "site": string, "name": string, "created_at": string,
-            "fps": num, "n_frames": int, "duration_s": num, "width_px": int, "height_px": int,
-            "m_per_px": num, "center_ref_px": {"type": "array", "items": num},
-            "start_time_ms": nullable_int, "n_tracks": int, "n_points": int,
-            "maneuvers": counts, "classes": counts, "pairs": counts,
-            "tool_version": string, "config": {"type": "object"},
-        }), &["id", "site", "fps", "n_frames", "duration_s", "m_per_px", "maneuvers", "pairs"]),
-        "Track": track,
-        "TrackPoint": point,
-        "PointColumns": point_columns,
-        "TrackDetail": {"oneOf": [{"$ref": "#/components/schemas/Track"}, {"$ref": "#/components/schemas/TrackWithPoints"}]},
-        "TrackWithPoints": with_points,
-        "TrackPage": object(json!({"recording_id": int, "tracks": {"type": "array", "items": {"$ref": "#/components/schemas/Track"}}, "next": next}), &["recording_id", "tracks", "next"]),
-        "Frame": object(json!({"recording_id": int, "frame": int, "time_s": num, "vehicles": {"type": "array", "items": {"allOf": [{"$ref": "#/components/schemas/Track"}, object(json!({"state": {"$ref": "#/components/schemas/TrackPoint"}}), &["state"])]}}}), &["recording_id", "frame", "time_s", "vehicles"]),
-        "Pair": pair,
-        "PairPage": object(json!({"pairs": {"type": "array", "items": {"$ref": "#/components/schemas/Pair"}}, "next": next}), &["pairs", "next"]),
-        "PairDetail": {"allOf": [{"$ref": "#/components/schemas/Pair"}, object(json!({
-            "window": object(json!({"from_frame": int, "to_frame": int}), &["from_frame", "to_frame"]),
-            "vehicles": {"type": "array", "minItems": 2, "maxItems": 2, "items": {"$ref": "#/components/schemas/TrackWithPoints"}},
-        }), &["window", "vehicles"])]},
-        "OpenApi": {"type": "object"},
-    }});
-    let predict = prediction_schemas(vehicle_state, prediction, maneuver, int, num);
-    if let (Some(all), Value::Object(more)) = (all["schemas"].as_object_mut(), predict) {
-        all.extend(more);
-    }
-    all
-}
-
-/// The schemas of the prediction endpoints.
-fn prediction_schemas(
-    vehicle_state: Value,
-    prediction: Value,
-    maneuver: Value,
-    int: Value,
-    num: Value,
-) -> Value {
     let pair_target = object(
         json!({
             "target_vehicle": int, "other_vehicle": int,
