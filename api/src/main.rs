@@ -3,18 +3,17 @@
 use anyhow::{Context, Result};
 use clap::Parser;
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use urbanflow::cli::{DataDirArgs, DbArgs, LogFormat, init_logging};
 use urbanflow::store::Store;
 use urbanflow_api::{AppState, app};
 
 #[derive(Parser)]
 #[command(name = "urbanflow-api", version, about = "UrbanFlow HTTP API")]
 struct Cli {
-    #[arg(long, default_value = "data/urbanflow.db")]
-    db: PathBuf,
-    /// The ingest's data dir (background images and Parquet files for the exports).
-    #[arg(long, default_value = "data")]
-    data_dir: PathBuf,
+    #[command(flatten)]
+    db: DbArgs,
+    #[command(flatten)]
+    data: DataDirArgs,
     /// Memory for answers kept until the recordings change, MiB (0 = no cache).
     #[arg(long, default_value_t = 256)]
     cache_mib: usize,
@@ -24,11 +23,7 @@ struct Cli {
 
 #[tokio::main]
 async fn main() -> std::process::ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .init();
+    init_logging(LogFormat::Text);
     match run(Cli::parse()).await {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
@@ -39,16 +34,17 @@ async fn main() -> std::process::ExitCode {
 }
 
 async fn run(cli: Cli) -> Result<()> {
-    let store = Store::open_read_only(&cli.db).await?;
+    let (db, data_dir) = (cli.db.db, cli.data.data_dir);
+    let store = Store::open_read_only(&db).await?;
     let listener = tokio::net::TcpListener::bind(cli.listen)
         .await
         .with_context(|| format!("binding {}", cli.listen))?;
     let addr = listener.local_addr()?;
-    tracing::info!(%addr, db = %cli.db.display(), data_dir = %cli.data_dir.display(), "serving");
+    tracing::info!(%addr, db = %db.display(), data_dir = %data_dir.display(), "serving");
     println!(
         "UrbanFlow API on http://{addr}/api/v1/recordings (OpenAPI: http://{addr}/api/openapi.json)"
     );
-    let state = AppState::with_cache(store, cli.data_dir, cli.cache_mib * 1024 * 1024);
+    let state = AppState::with_cache(store, data_dir, cli.cache_mib * 1024 * 1024);
     // The newest prediction model, now rather than at the first request; without one the
     // prediction endpoints answer 503 until `urbanflow train` records one.
     match state.models.current(&state.store).await {
