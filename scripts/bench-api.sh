@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Benchmarks urbanflow-api against Datasette on the same SQLite file, and the NGSIM
-# export against `sqlite3 -csv` (see the doc comment of api/src/bin/urbanflow-api-bench.rs
-# for what is measured and how).
+# export against `sqlite3 -csv` (see the doc comment of bench/src/main.rs, the crate
+# urbanflow-bench, for what is measured and how).
 #
 #   scripts/bench-api.sh [DB] [urbanflow-api-bench options...]
 #
@@ -57,7 +57,7 @@ else
 fi
 
 log "building the release binaries"
-cargo build --release --quiet -p urbanflow-api -p urbanflow --bins
+cargo build --release --quiet -p urbanflow-api -p urbanflow -p urbanflow-bench --bins
 
 exec target/release/urbanflow-api-bench --db "$DB" --data-dir "${DATA_DIR:-data/bench-data}" \
   --server target/release/urbanflow-api \

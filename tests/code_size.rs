@@ -29,7 +29,6 @@ const ALLOWED: &[&str] = &[
     "ingest/src/main.rs",
     "ingest/src/synth/scene.rs",
     "ingest/src/synth/render.rs",
-    "api/src/bin/urbanflow-api-bench.rs",
 ];
 
 /// The folders whose `.rs` files are checked (those that exist), relative to the root.
