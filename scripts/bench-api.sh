@@ -57,7 +57,7 @@ else
 fi
 
 log "building the release binaries"
-cargo build --release --quiet -p urbanflow-api -p urbanflow --bins
+cargo build --release --quiet -p urbanflow-api -p urbanflow-cli --bins
 
 exec target/release/urbanflow-api-bench --db "$DB" --data-dir "${DATA_DIR:-data/bench-data}" \
   --server target/release/urbanflow-api \

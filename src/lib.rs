@@ -21,7 +21,6 @@ pub mod export;
 pub mod geometry;
 pub mod labels;
 pub mod oracle;
-pub mod predict;
 pub mod rng;
 pub mod site;
 mod stats;

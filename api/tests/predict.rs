@@ -8,14 +8,14 @@ use http_body_util::BodyExt;
 use serde_json::{Value, json};
 use tower::ServiceExt;
 use urbanflow::dataset::*;
-use urbanflow::predict::evaluate::TrainConfig;
-use urbanflow::predict::intent::IntentTrainConfig;
-use urbanflow::predict::samples::SampleConfig;
-use urbanflow::predict::trajectory::TrajectoryTrainConfig;
 use urbanflow::site::{SiteArm, SiteModel};
 use urbanflow::store::Store;
 use urbanflow::types::*;
 use urbanflow_api::{AppState, app};
+use urbanflow_predict::evaluate::TrainConfig;
+use urbanflow_predict::intent::IntentTrainConfig;
+use urbanflow_predict::samples::SampleConfig;
+use urbanflow_predict::trajectory::TrajectoryTrainConfig;
 
 const FPS: f64 = 30.0;
 
@@ -137,7 +137,7 @@ struct Fixture {
 
 async fn train(db: &std::path::Path, out: &std::path::Path, seed: u64) -> String {
     let writer = Store::open(db).await.unwrap();
-    let t = urbanflow::predict::training::train_and_record(
+    let t = urbanflow_predict::training::train_and_record(
         &writer,
         out,
         &SampleConfig::default(),

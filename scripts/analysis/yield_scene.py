@@ -2,7 +2,7 @@
 trees on the training recordings' samples, scored on the held-out ones, from the pair's
 state alone and with the scene around it.
 
-    cargo run --example yield_scene -- DB samples.csv
+    cargo run -p urbanflow-predict --example yield_scene -- DB samples.csv
     python3 scripts/analysis/yield_scene.py samples.csv   # needs pandas, scikit-learn
 """
 import sys

@@ -15,12 +15,12 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
-use urbanflow::predict::bundle::{self, Bundle, ModelMetadata};
-use urbanflow::predict::samples::{RATE_HZ, State as VehicleState, future_at, history_at};
-use urbanflow::predict::serve::{PredictedPoint, Prediction};
 use urbanflow::site::SiteModel;
 use urbanflow::store::Store;
 use urbanflow::types::{GlobalTrackId, Maneuver, RecordingId};
+use urbanflow_predict::bundle::{self, Bundle, ModelMetadata};
+use urbanflow_predict::samples::{RATE_HZ, State as VehicleState, future_at, history_at};
+use urbanflow_predict::serve::{PredictedPoint, Prediction};
 
 pub fn router() -> Router<AppState> {
     Router::new()

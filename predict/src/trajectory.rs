@@ -388,10 +388,10 @@ impl TrajectoryPredictor for LstmPredictor<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::predict::baselines::ConstantVelocity;
-    use crate::predict::metrics::trajectory_errors;
-    use crate::predict::samples::{SampleConfig, samples_of, tests::crossing};
-    use crate::types::RecordingId;
+    use crate::baselines::ConstantVelocity;
+    use crate::metrics::trajectory_errors;
+    use crate::samples::{SampleConfig, samples_of, tests::crossing};
+    use urbanflow::types::RecordingId;
 
     fn quick() -> TrajectoryTrainConfig {
         TrajectoryTrainConfig {

@@ -7,9 +7,9 @@ use super::bundle::Bundle;
 use super::intent::direction_class;
 use super::samples::{DIRECTIONS, DT_S, Sample, State, context_of};
 use super::trajectory::Variant;
-use crate::site::SiteModel;
-use crate::types::{Maneuver, RecordingId, TrackId};
 use serde::Serialize;
+use urbanflow::site::SiteModel;
+use urbanflow::types::{Maneuver, RecordingId, TrackId};
 
 /// Why a request cannot be answered.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -187,7 +187,7 @@ impl Bundle {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::predict::bundle::{
+    use crate::bundle::{
         self,
         tests::{meta_for, tiny_models},
     };
@@ -198,7 +198,7 @@ mod tests {
         let mut meta = meta_for(&models);
         let bytes = bundle::to_bytes(&models, &mut meta).unwrap();
         let b = bundle::from_bytes(&bytes, "m").unwrap();
-        let site = crate::site::tests::cross();
+        let site = crate::samples::tests::cross();
         let s = &owned[0];
         let p = b
             .predict(Some(&site), &s.target_history, &s.other_history)

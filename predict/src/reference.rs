@@ -4,10 +4,10 @@
 //! box, then the exit lane's centre line — and the points of that path ahead of where the
 //! vehicle is. The trajectory network's third variant reads these.
 
-use crate::geometry::Vec2;
-use crate::labels::maneuver_between;
-use crate::site::{SiteArm, SiteModel};
-use crate::types::Maneuver;
+use urbanflow::geometry::Vec2;
+use urbanflow::labels::maneuver_between;
+use urbanflow::site::{SiteArm, SiteModel};
+use urbanflow::types::Maneuver;
 
 /// How far out along the entry and exit arms a path reaches, m from the centre.
 const REACH_M: f64 = 120.0;
@@ -115,7 +115,7 @@ pub fn ahead(path: &[Vec2], p: Vec2, n: usize, spacing_m: f64) -> Vec<Vec2> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::site::tests::cross;
+    use crate::samples::tests::cross;
 
     #[test]
     fn paths_lead_to_the_arm_of_their_direction_along_lane_centres() {

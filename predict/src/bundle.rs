@@ -13,9 +13,9 @@ use super::features::{Normalisation, feature_names};
 use super::intent::IntentModel;
 use super::samples::SampleConfig;
 use super::trajectory::{TrajectoryModel, Variant};
-use crate::types::RecordingId;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use urbanflow::types::RecordingId;
 
 const MAGIC: &[u8; 8] = b"UFPMODL1";
 /// The file name extension of model sets.
@@ -295,10 +295,10 @@ pub fn read(path: &Path) -> Result<Bundle, BundleError> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::predict::evaluate::train_models;
-    use crate::predict::intent::IntentTrainConfig;
-    use crate::predict::samples::{Sample, samples_of, tests::crossing};
-    use crate::predict::trajectory::TrajectoryTrainConfig;
+    use crate::evaluate::train_models;
+    use crate::intent::IntentTrainConfig;
+    use crate::samples::{Sample, samples_of, tests::crossing};
+    use crate::trajectory::TrajectoryTrainConfig;
 
     /// Networks of 8 units trained for 2 epochs: quick, for the tests of what is done
     /// with a model rather than of what it learns.
@@ -329,7 +329,7 @@ pub(crate) mod tests {
     pub(crate) fn meta_for(models: &Models) -> ModelMetadata {
         ModelMetadata {
             version: "20261215T000000Z-seed7".into(),
-            tool_version: crate::VERSION.into(),
+            tool_version: urbanflow::VERSION.into(),
             created_at: "2026-12-15T00:00:00Z".into(),
             features: Vec::new(),
             normalisation: models.intent.norm.clone(),

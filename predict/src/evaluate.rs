@@ -10,9 +10,9 @@ use super::samples::{self, Sample, SampleConfig, Split, samples_of, split_of};
 use super::trajectory::{
     self, IntentionSource, LstmPredictor, TrajectoryModel, TrajectoryTrainConfig, Variant,
 };
-use crate::store::{Store, StoreError};
-use crate::types::RecordingId;
 use serde::{Deserialize, Serialize};
+use urbanflow::store::{Store, StoreError};
+use urbanflow::types::RecordingId;
 
 /// The samples of a database, split.
 pub struct SampleSets {
@@ -290,7 +290,7 @@ pub struct DistanceBin {
 
 /// The direction taken most often from the target's approach lane by the training
 /// tracks (their [`LaneUse`]; every lane's when it was never seen).
-fn lane_prior(train: &[Sample]) -> impl Fn(&Sample) -> crate::types::Maneuver {
+fn lane_prior(train: &[Sample]) -> impl Fn(&Sample) -> urbanflow::types::Maneuver {
     let train: Vec<&Sample> = train.iter().collect();
     let lane_use = LaneUse::of(&train);
     move |s: &Sample| {
@@ -601,7 +601,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(&dir.path().join("p.db")).await.unwrap();
         for hash in ["a", "b"] {
-            let mut rec = crate::predict::samples::tests::crossing();
+            let mut rec = crate::samples::tests::crossing();
             rec.meta.video_sha256 = hash.into();
             store.write_recording(&rec).await.unwrap();
         }

@@ -5,9 +5,9 @@
 use super::bundle::{self, BundleError, ModelMetadata, SampleMeta};
 use super::evaluate::{self, PredictionReport, TrainConfig};
 use super::samples::{Sample, SampleConfig};
-use crate::store::models::NewModel;
-use crate::store::{Store, StoreError};
 use std::path::{Path, PathBuf};
+use urbanflow::store::models::NewModel;
+use urbanflow::store::{Store, StoreError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
@@ -31,7 +31,7 @@ pub struct Trained {
 
 /// A version name: the UTC time to the second and the seed.
 pub fn version_name(unix_ms: i64, seed: u64) -> String {
-    let c = crate::export::civil_time(unix_ms);
+    let c = urbanflow::export::civil_time(unix_ms);
     let sec = unix_ms.div_euclid(1000).rem_euclid(60);
     format!(
         "{:04}{:02}{:02}T{:02}{:02}{sec:02}Z-seed{seed}",
@@ -65,10 +65,10 @@ pub async fn train_and_record(
     let models = evaluate::train_models(&train, cfg, sample.horizon_len());
     let report = evaluate::report(&sets, sample, Some(&models));
     let ms = now_ms();
-    let c = crate::export::civil_time(ms);
+    let c = urbanflow::export::civil_time(ms);
     let mut meta = ModelMetadata {
         version: version_name(ms, cfg.intent.seed),
-        tool_version: crate::VERSION.to_string(),
+        tool_version: urbanflow::VERSION.to_string(),
         created_at: format!(
             "{:04}-{:02}-{:02}T{:02}:{:02}:{:02}Z",
             c.year,
@@ -135,11 +135,11 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(&dir.path().join("t.db")).await.unwrap();
         for hash in ["a", "b"] {
-            let mut rec = crate::predict::samples::tests::crossing();
+            let mut rec = crate::samples::tests::crossing();
             rec.meta.video_sha256 = hash.into();
             store.write_recording(&rec).await.unwrap();
         }
-        let cfg = crate::predict::bundle::tests::tiny_config();
+        let cfg = crate::bundle::tests::tiny_config();
         let out = dir.path().join("models");
         let t = train_and_record(&store, &out, &SampleConfig::default(), 4, &cfg)
             .await

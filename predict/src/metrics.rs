@@ -97,8 +97,8 @@ pub fn trajectory_errors(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::predict::samples::{DT_S, State};
-    use crate::types::{Maneuver, RecordingId, TrackId};
+    use crate::samples::{DT_S, State};
+    use urbanflow::types::{Maneuver, RecordingId, TrackId};
 
     /// Predicts the true future shifted by a fixed offset.
     struct Offset(f64);
@@ -138,7 +138,7 @@ mod tests {
             to_stop_line_m: None,
             to_conflict_s: None,
             conflict_m: [0.0, 0.0],
-            context: crate::predict::samples::context_of(None, &[st], &[st]),
+            context: crate::samples::context_of(None, &[st], &[st]),
         }
     }
 
@@ -158,7 +158,7 @@ mod tests {
         // The truth itself is perfect; the constant velocity is perfect on a straight line.
         let zero = trajectory_errors(&Offset(0.0), &[sample()]);
         assert_eq!(zero.at(3.0).unwrap().fde_m, 0.0);
-        let cv = trajectory_errors(&crate::predict::baselines::ConstantVelocity, &[sample()]);
+        let cv = trajectory_errors(&crate::baselines::ConstantVelocity, &[sample()]);
         assert!(cv.at(3.0).unwrap().ade_m < 1e-9);
         // No samples: NaN, not zero.
         assert!(

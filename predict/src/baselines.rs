@@ -2,7 +2,7 @@
 //! and constant turn rate and speed (CTRV), from the target's last observed states.
 
 use super::samples::{DT_S, Sample};
-use crate::geometry::wrap_angle;
+use urbanflow::geometry::wrap_angle;
 
 /// A trajectory predictor: the target's positions at `t0 + DT_S`, `t0 + 2 DT_S`, … for
 /// `steps` steps.
@@ -86,8 +86,8 @@ impl TrajectoryPredictor for ConstantTurnRate {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::predict::samples::State;
-    use crate::types::{Maneuver, RecordingId, TrackId};
+    use crate::samples::State;
+    use urbanflow::types::{Maneuver, RecordingId, TrackId};
 
     /// A vehicle on a circle of radius 20 m at 10 m/s (0.5 rad/s, counter-clockwise),
     /// observed for 2 s up to the angle 0.
@@ -125,7 +125,7 @@ mod tests {
             to_stop_line_m: None,
             to_conflict_s: None,
             conflict_m: [0.0, 0.0],
-            context: crate::predict::samples::context_of(None, &history, &history),
+            context: crate::samples::context_of(None, &history, &history),
         };
         (sample, future)
     }

@@ -17,12 +17,12 @@
 //! normalisation — what a map's lane arrows would say, and how drivers use them).
 
 use super::samples::{Context, DT_S, LaneKey, Sample, State};
-use crate::types::RecordingId;
 use burn::module::Module;
 use burn::record::{BinBytesRecorder, FullPrecisionSettings, Recorder, RecorderError};
 use burn::tensor::backend::Backend;
 use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
+use urbanflow::types::RecordingId;
 
 /// Features per vehicle and step.
 pub const PER_VEHICLE: usize = 17;
@@ -382,8 +382,8 @@ pub fn training_lock() -> std::sync::MutexGuard<'static, ()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::predict::samples::{SampleConfig, samples_of, tests::crossing};
-    use crate::types::RecordingId;
+    use crate::samples::{SampleConfig, samples_of, tests::crossing};
+    use urbanflow::types::RecordingId;
 
     #[test]
     fn features_are_in_the_targets_approach_frame() {
@@ -441,7 +441,7 @@ mod tests {
         // Two drivers, each seen in one lane (many samples each): two lanes, one track each.
         assert_eq!(lu.lanes.len(), 2, "{lu:?}");
         let mine = s[0].context.target_lane;
-        let k = crate::predict::intent::direction_class(s[0].direction).unwrap();
+        let k = crate::intent::direction_class(s[0].direction).unwrap();
         let t = lu.tracks(mine);
         assert_eq!(t.iter().sum::<u32>(), 1);
         assert_eq!(t[k], 1);

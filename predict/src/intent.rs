@@ -7,7 +7,6 @@
 use super::features::{self, FEATURES, Normalisation};
 pub use super::samples::DIRECTIONS;
 use super::samples::{Sample, Split, first_per_target, split_of, thinned};
-use crate::types::Maneuver;
 use burn::backend::{Autodiff, NdArray};
 use burn::module::{AutodiffModule, Module};
 use burn::nn::loss::{BinaryCrossEntropyLossConfig, CrossEntropyLossConfig};
@@ -17,6 +16,7 @@ use burn::tensor::activation::{sigmoid, softmax};
 use burn::tensor::backend::Backend;
 use burn::tensor::{Int, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
+use urbanflow::types::Maneuver;
 
 pub(crate) type Train = Autodiff<NdArray<f32>>;
 pub(crate) type Infer = NdArray<f32>;
@@ -386,8 +386,8 @@ impl IntentModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::predict::samples::{SampleConfig, samples_of, tests::crossing};
-    use crate::types::RecordingId;
+    use crate::samples::{SampleConfig, samples_of, tests::crossing};
+    use urbanflow::types::RecordingId;
 
     fn owned() -> Vec<Sample> {
         samples_of(RecordingId(1), &crossing(), &SampleConfig::default())

@@ -8,10 +8,10 @@
 //! training and test sets ([`split_of`]), never windows of one track.
 
 use super::reference;
-use crate::dataset::{InteractionPair, Recording, RoadPosition, TrackPoint};
-use crate::geometry::Vec2;
-use crate::site::{SiteArm, SiteModel};
-use crate::types::{Maneuver, RecordingId, TrackId};
+use urbanflow::dataset::{InteractionPair, Recording, RoadPosition, TrackPoint};
+use urbanflow::geometry::Vec2;
+use urbanflow::site::{SiteArm, SiteModel};
+use urbanflow::types::{Maneuver, RecordingId, TrackId};
 
 /// The rate of histories and futures, Hz.
 pub const RATE_HZ: f64 = 10.0;
@@ -397,7 +397,7 @@ pub fn samples_of(id: RecordingId, rec: &Recording, cfg: &SampleConfig) -> Vec<S
         return Vec::new();
     }
     let tracks: std::collections::HashMap<TrackId, TrackPoints<'_>> =
-        crate::dataset::runs_by_track(&rec.points)
+        urbanflow::dataset::runs_by_track(&rec.points)
             .into_iter()
             .filter_map(|run| {
                 let first = run.first()?;
@@ -518,8 +518,30 @@ fn sample_at(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::dataset::{RecordingMeta, Track};
-    use crate::types::{PairKind, SectionId, VehicleClass};
+    use urbanflow::dataset::{RecordingMeta, Track};
+    use urbanflow::types::{PairKind, SectionId, VehicleClass};
+
+    /// A four-arm crossing: arms every 90° from the east, stop lines 12 m out, two entry
+    /// lanes and one exit lane of 3.5 m each (the core's own site tests use the same).
+    pub(crate) fn cross() -> SiteModel {
+        let arm = |id: u32, heading_deg: f64| SiteArm {
+            id,
+            heading_deg,
+            stop_line_m: 12.0,
+            lanes_in: 2,
+            lanes_out: 1,
+            lane_width_m: 3.5,
+            center_line_offset_m: 0.0,
+        };
+        SiteModel {
+            name: "cross".into(),
+            m_per_px: 0.1,
+            center_ref_px: [960.0, 540.0],
+            arms: vec![arm(1, 0.0), arm(2, 90.0), arm(3, 180.0), arm(4, 270.0)],
+            road_polygon_ref_px: None,
+            notes: vec![],
+        }
+    }
 
     /// Two cars at 10 m/s, 30 fps: car 1 eastbound along y = -2 from x = -60, car 2
     /// northbound along x = 2 from y = -80; their paths cross at (2, -2), car 1 first.
@@ -527,7 +549,7 @@ pub(crate) mod tests {
         let fps = 30.0;
         // Four arms, stop lines 12 m out: car 1 comes from the west arm (section 3), car 2
         // from the south arm (section 4), both in entry lane 1.
-        let site = crate::site::tests::cross();
+        let site = cross();
         let mut points = Vec::new();
         let mut tracks = Vec::new();
         for (id, maneuver) in [(1, Maneuver::GoingStraight), (2, Maneuver::TurningLeft)] {
@@ -564,7 +586,7 @@ pub(crate) mod tests {
                 exit_section: None,
             });
         }
-        crate::labels::locate_points(&site, &mut points);
+        urbanflow::labels::locate_points(&site, &mut points);
         Recording {
             meta: RecordingMeta {
                 site: "s".into(),
