@@ -6,16 +6,21 @@
 //! - [`signal`]: the fixed-time signal plan.
 //! - [`traffic`]: the microsimulation (IDM, red lights, permissive left turns).
 //! - [`camera`]: the drone's motion as per-frame homographies.
-//! - [`scene`]: the static world canvas; [`render`]: vehicles, projection, sensor.
+//! - [`scene`]: the static world canvas, its layers drawn by `ground`, `buildings`,
+//!   `markings` and `trees`; [`render`]: vehicles, projection, sensor.
 //! - [`truth`]: what really happened, in the ground-truth format.
 
+mod buildings;
 pub mod camera;
+mod ground;
 pub mod layout;
+mod markings;
 pub mod render;
 pub mod scenario;
 pub mod scene;
 pub mod signal;
 pub mod traffic;
+mod trees;
 pub mod truth;
 
 use anyhow::{Context, Result, bail};
