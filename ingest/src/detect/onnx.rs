@@ -21,7 +21,7 @@ use crate::ort_runtime;
 use opencv::core::{self, Mat, Rect, Scalar, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
-use ort::session::Session;
+use ort::session::{Session, SessionOutputs};
 use ort::value::{Tensor, TensorElementType, ValueType};
 use std::path::{Path, PathBuf};
 use urbanflow::types::VehicleClass;
@@ -412,7 +412,7 @@ impl OnnxDetector {
                 // A box cut by an inner tile edge is seen whole by the neighbour tile.
                 let inner = |edge: i32, at: i32| edge != at;
                 all.extend(boxes.into_iter().filter(|b| {
-                    let m = 2.0;
+                    let m = TILE_EDGE_MARGIN_PX;
                     !((b.x0 - r.x as f32 <= m && inner(r.x, 0))
                         || (b.y0 - r.y as f32 <= m && inner(r.y, 0))
                         || ((r.x + r.width) as f32 - b.x1 <= m && inner(r.x + r.width, w as i32))
@@ -426,128 +426,73 @@ impl OnnxDetector {
     /// Runs the model on one window of the frame (letterboxed) placed at (ox, oy).
     fn run_window(&mut self, img: &Mat, ox: i32, oy: i32) -> Result<Vec<AxisBox>, OnnxError> {
         let (w, h) = (img.cols() as u32, img.rows() as u32);
-        let lb = Letterbox::fit(w, h, self.in_w, self.in_h);
-        let input = self.prepare(img, &lb)?;
-        let run_err = |e: ort::Error| OnnxError::Run {
-            path: self.path.clone(),
-            message: e.to_string(),
+        let window = Window {
+            letterbox: Letterbox::fit(w, h, self.in_w, self.in_h),
+            w,
+            h,
+            ox,
+            oy,
         };
-        let tensor =
-            Tensor::from_array(([1usize, 3, self.in_h as usize, self.in_w as usize], input))
-                .map_err(run_err)?;
-        let path = self.path.clone();
-        let layout = self.layout;
-        let mismatch = |message: String| OnnxError::Mismatch {
-            path: path.clone(),
-            layout,
-            message,
-        };
+        let tensor = self.input_tensor(img, &window.letterbox)?;
+        let raw = self.infer(tensor)?;
+        let out = self.window_boxes(raw, &window);
+        Ok(nms(out, self.cfg.nms_iou))
+    }
+
+    /// The model's input for `img`: letterboxed, NCHW float RGB.
+    fn input_tensor(&self, img: &Mat, lb: &Letterbox) -> Result<Tensor<f32>, OnnxError> {
+        let input = self.prepare(img, lb)?;
+        Tensor::from_array(([1usize, 3, self.in_h as usize, self.in_w as usize], input)).map_err(
+            |e: ort::Error| OnnxError::Run {
+                path: self.path.clone(),
+                message: e.to_string(),
+            },
+        )
+    }
+
+    /// One run of the model on `tensor`: its boxes as the layout gives them.
+    fn infer(&mut self, tensor: Tensor<f32>) -> Result<Vec<RawBox>, OnnxError> {
         let outputs = self
             .session
             .run(ort::inputs![self.input.as_str() => tensor])
             .map_err(|e| OnnxError::Run {
-                path: path.clone(),
+                path: self.path.clone(),
                 message: e.to_string(),
             })?;
-        let f32s = |name: Option<&str>, index: usize| -> Result<(Vec<i64>, Vec<f32>), OnnxError> {
-            let v = match name {
-                Some(n) => outputs.get(n),
-                None => (index < outputs.len()).then(|| &outputs[index]),
-            }
-            .ok_or_else(|| mismatch(format!("no output {}", name.unwrap_or("0"))))?;
-            if let Ok((s, d)) = v.try_extract_tensor::<f32>() {
-                return Ok((s.to_vec(), d.to_vec()));
-            }
-            if let Ok((s, d)) = v.try_extract_tensor::<i64>() {
-                return Ok((s.to_vec(), d.iter().map(|&x| x as f32).collect()));
-            }
-            if let Ok((s, d)) = v.try_extract_tensor::<i32>() {
-                return Ok((s.to_vec(), d.iter().map(|&x| x as f32).collect()));
-            }
-            Err(mismatch(format!(
-                "output {} is neither float nor integer",
-                name.unwrap_or("0")
-            )))
+        let outputs = Outputs {
+            outputs: &outputs,
+            path: &self.path,
+            layout: self.layout,
         };
-        // Raw boxes in model-input pixels: (x0, y0, x1, y1, score, class id).
-        let mut raw: Vec<[f32; 6]> = Vec::new();
         match self.layout {
-            Layout::Yolov8 => {
-                let (s, d) = f32s(None, 0)?;
-                if s.len() != 3 || s[1] < 5 {
-                    return Err(mismatch(format!(
-                        "output shape {s:?}, expected [1, 4+nc, N]"
-                    )));
-                }
-                let (c, n) = (s[1] as usize, s[2] as usize);
-                for i in 0..n {
-                    let at = |r: usize| d[r * n + i];
-                    let (mut best, mut id) = (f32::MIN, 0usize);
-                    for k in 4..c {
-                        if at(k) > best {
-                            best = at(k);
-                            id = k - 4;
-                        }
-                    }
-                    let (cx, cy, bw, bh) = (at(0), at(1), at(2), at(3));
-                    raw.push([
-                        cx - bw / 2.0,
-                        cy - bh / 2.0,
-                        cx + bw / 2.0,
-                        cy + bh / 2.0,
-                        best,
-                        id as f32,
-                    ]);
-                }
-            }
-            Layout::NmsFree => {
-                let (s, d) = f32s(None, 0)?;
-                if s.len() != 3 || s[2] != 6 {
-                    return Err(mismatch(format!("output shape {s:?}, expected [1, N, 6]")));
-                }
-                for r in d.chunks_exact(6) {
-                    raw.push([r[0], r[1], r[2], r[3], r[4], r[5]]);
-                }
-            }
-            Layout::Retinanet => {
-                let (sb, b) = f32s(Some("boxes"), 0)?;
-                let (_, sc) = f32s(Some("scores"), 1)?;
-                let (_, lb_) = f32s(Some("labels"), 2)?;
-                if sb.last() != Some(&4) || b.len() / 4 != sc.len() || sc.len() != lb_.len() {
-                    return Err(mismatch(format!("boxes {sb:?} do not match scores/labels")));
-                }
-                for (i, r) in b.chunks_exact(4).enumerate() {
-                    raw.push([r[0], r[1], r[2], r[3], sc[i], lb_[i]]);
-                }
-            }
-            Layout::Mmdeploy => {
-                let (sd, dets) = f32s(Some("dets"), 0)?;
-                let (_, labels) = f32s(Some("labels"), 1)?;
-                if sd.last() != Some(&5) || dets.len() / 5 != labels.len() {
-                    return Err(mismatch(format!("dets {sd:?} do not match labels")));
-                }
-                for (i, r) in dets.chunks_exact(5).enumerate() {
-                    raw.push([r[0], r[1], r[2], r[3], r[4], labels[i]]);
-                }
-            }
+            Layout::Yolov8 => outputs.yolov8(),
+            Layout::NmsFree => outputs.nms_free(),
+            Layout::Retinanet => outputs.retinanet(),
+            Layout::Mmdeploy => outputs.mmdeploy(),
         }
-        drop(outputs);
+    }
+
+    /// A window's raw boxes in frame pixels: those scored at least the threshold and of
+    /// a mapped class, back through the letterbox, clamped to the window, placed at its
+    /// origin, and at least [`MIN_BOX_SIDE_PX`] each way.
+    fn window_boxes(&self, raw: Vec<RawBox>, window: &Window) -> Vec<AxisBox> {
+        let (lb, ox, oy) = (&window.letterbox, window.ox, window.oy);
         let back =
             |v: f32, pad: f64, origin: i32| ((v as f64 - pad) / lb.scale) as f32 + origin as f32;
-        let (fw, fh) = (w as f32, h as f32);
+        let (fw, fh) = (window.w as f32, window.h as f32);
         let mut out = Vec::new();
         for r in raw {
-            if r[4].is_nan() || r[4] < self.cfg.score_threshold {
+            if r.score.is_nan() || r.score < self.cfg.score_threshold {
                 continue;
             }
-            let Some(class) = self.classes.get(r[5].round() as i64) else {
+            let Some(class) = self.classes.get(r.class_id.round() as i64) else {
                 continue;
             };
-            let x0 = back(r[0], lb.pad_x, 0).clamp(0.0, fw);
-            let y0 = back(r[1], lb.pad_y, 0).clamp(0.0, fh);
-            let x1 = back(r[2], lb.pad_x, 0).clamp(0.0, fw);
-            let y1 = back(r[3], lb.pad_y, 0).clamp(0.0, fh);
-            if x1 - x0 < 1.0 || y1 - y0 < 1.0 {
+            let x0 = back(r.x0, lb.pad_x, 0).clamp(0.0, fw);
+            let y0 = back(r.y0, lb.pad_y, 0).clamp(0.0, fh);
+            let x1 = back(r.x1, lb.pad_x, 0).clamp(0.0, fw);
+            let y1 = back(r.y1, lb.pad_y, 0).clamp(0.0, fh);
+            if x1 - x0 < MIN_BOX_SIDE_PX || y1 - y0 < MIN_BOX_SIDE_PX {
                 continue;
             }
             out.push(AxisBox {
@@ -555,11 +500,11 @@ impl OnnxDetector {
                 y0: y0 + oy as f32,
                 x1: x1 + ox as f32,
                 y1: y1 + oy as f32,
-                score: r[4],
+                score: r.score,
                 class,
             });
         }
-        Ok(nms(out, self.cfg.nms_iou))
+        out
     }
 
     /// The letterboxed image as NCHW float RGB.
@@ -585,7 +530,7 @@ impl OnnxDetector {
         let mut boxed = Mat::new_size_with_default(
             Size::new(self.in_w as i32, self.in_h as i32),
             core::CV_8UC3,
-            Scalar::all(114.0),
+            Scalar::all(LETTERBOX_GREY_LEVELS),
         )?;
         let dst = Rect::new(
             lb.pad_x as i32,
@@ -615,6 +560,197 @@ impl OnnxDetector {
             }
         }
         Ok(out)
+    }
+}
+
+/// Boxes narrower or lower than this in the frame are dropped, px: no vehicle is that
+/// small, and a box squeezed against the frame's border by clamping can be.
+const MIN_BOX_SIDE_PX: f32 = 1.0;
+
+/// A box of a tile that comes this close to an inner tile edge is dropped, px: the
+/// neighbour tile sees it whole.
+const TILE_EDGE_MARGIN_PX: f32 = 2.0;
+
+/// The grey of the letterbox's padding, levels (what Ultralytics pads with in training).
+const LETTERBOX_GREY_LEVELS: f64 = 114.0;
+
+/// The rows of a YOLOv8 output that hold the box (cx, cy, w, h); the class scores
+/// follow.
+const YOLOV8_BOX_ROWS: usize = 4;
+
+/// One window of the frame the model runs on: its size, where it lies in the frame, and
+/// how it is letterboxed into the model's input.
+struct Window {
+    letterbox: Letterbox,
+    /// The window's size, px.
+    w: u32,
+    h: u32,
+    /// The window's top-left corner in the frame, px.
+    ox: i32,
+    oy: i32,
+}
+
+/// A box as the model gives it, in model-input pixels, before the score threshold, the
+/// class map and the letterbox are applied.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct RawBox {
+    x0: f32,
+    y0: f32,
+    x1: f32,
+    y1: f32,
+    score: f32,
+    /// The model's class id, as a float (some layouts give them so); rounded to look it
+    /// up.
+    class_id: f32,
+}
+
+/// An output tensor's shape and its values as floats.
+struct OutputTensor {
+    shape: Vec<i64>,
+    data: Vec<f32>,
+}
+
+/// The outputs of one run of the model, with what their errors name.
+struct Outputs<'a, 'r> {
+    outputs: &'a SessionOutputs<'r>,
+    path: &'a Path,
+    layout: Layout,
+}
+
+impl Outputs<'_, '_> {
+    fn mismatch(&self, message: String) -> OnnxError {
+        OnnxError::Mismatch {
+            path: self.path.to_path_buf(),
+            layout: self.layout,
+            message,
+        }
+    }
+
+    /// The output `name` (or, unnamed, the one at `index`) as floats, whether the model
+    /// wrote floats or integers.
+    fn f32s(&self, name: Option<&str>, index: usize) -> Result<OutputTensor, OnnxError> {
+        let outputs = self.outputs;
+        let v = match name {
+            Some(n) => outputs.get(n),
+            None => (index < outputs.len()).then(|| &outputs[index]),
+        }
+        .ok_or_else(|| self.mismatch(format!("no output {}", name.unwrap_or("0"))))?;
+        if let Ok((s, d)) = v.try_extract_tensor::<f32>() {
+            return Ok(OutputTensor {
+                shape: s.to_vec(),
+                data: d.to_vec(),
+            });
+        }
+        if let Ok((s, d)) = v.try_extract_tensor::<i64>() {
+            return Ok(OutputTensor {
+                shape: s.to_vec(),
+                data: d.iter().map(|&x| x as f32).collect(),
+            });
+        }
+        if let Ok((s, d)) = v.try_extract_tensor::<i32>() {
+            return Ok(OutputTensor {
+                shape: s.to_vec(),
+                data: d.iter().map(|&x| x as f32).collect(),
+            });
+        }
+        Err(self.mismatch(format!(
+            "output {} is neither float nor integer",
+            name.unwrap_or("0")
+        )))
+    }
+
+    /// `yolov8`: one output `[1, 4 + nc, N]`, each column a box (cx, cy, w, h) and its
+    /// class scores; a box's class is its best-scored one.
+    fn yolov8(&self) -> Result<Vec<RawBox>, OnnxError> {
+        let OutputTensor { shape: s, data: d } = self.f32s(None, 0)?;
+        if s.len() != 3 || s[1] <= YOLOV8_BOX_ROWS as i64 {
+            return Err(self.mismatch(format!("output shape {s:?}, expected [1, 4+nc, N]")));
+        }
+        let (c, n) = (s[1] as usize, s[2] as usize);
+        let mut raw = Vec::with_capacity(n);
+        for i in 0..n {
+            let at = |r: usize| d[r * n + i];
+            let (mut best, mut id) = (f32::MIN, 0usize);
+            for k in YOLOV8_BOX_ROWS..c {
+                if at(k) > best {
+                    best = at(k);
+                    id = k - YOLOV8_BOX_ROWS;
+                }
+            }
+            let (cx, cy, bw, bh) = (at(0), at(1), at(2), at(3));
+            raw.push(RawBox {
+                x0: cx - bw / 2.0,
+                y0: cy - bh / 2.0,
+                x1: cx + bw / 2.0,
+                y1: cy + bh / 2.0,
+                score: best,
+                class_id: id as f32,
+            });
+        }
+        Ok(raw)
+    }
+
+    /// `nms-free`: one output `[1, N, 6]`, rows (x1, y1, x2, y2, score, class).
+    fn nms_free(&self) -> Result<Vec<RawBox>, OnnxError> {
+        let OutputTensor { shape: s, data: d } = self.f32s(None, 0)?;
+        if s.len() != 3 || s[2] != 6 {
+            return Err(self.mismatch(format!("output shape {s:?}, expected [1, N, 6]")));
+        }
+        Ok(d.chunks_exact(6)
+            .map(|r| RawBox {
+                x0: r[0],
+                y0: r[1],
+                x1: r[2],
+                y1: r[3],
+                score: r[4],
+                class_id: r[5],
+            })
+            .collect())
+    }
+
+    /// `retinanet`: outputs `boxes [N, 4]` (x1, y1, x2, y2), `scores [N]`, `labels [N]`.
+    fn retinanet(&self) -> Result<Vec<RawBox>, OnnxError> {
+        let OutputTensor { shape: sb, data: b } = self.f32s(Some("boxes"), 0)?;
+        let sc = self.f32s(Some("scores"), 1)?.data;
+        let labels = self.f32s(Some("labels"), 2)?.data;
+        if sb.last() != Some(&4) || b.len() / 4 != sc.len() || sc.len() != labels.len() {
+            return Err(self.mismatch(format!("boxes {sb:?} do not match scores/labels")));
+        }
+        Ok(b.chunks_exact(4)
+            .enumerate()
+            .map(|(i, r)| RawBox {
+                x0: r[0],
+                y0: r[1],
+                x1: r[2],
+                y1: r[3],
+                score: sc[i],
+                class_id: labels[i],
+            })
+            .collect())
+    }
+
+    /// `mmdeploy`: outputs `dets [1, N, 5]` (x1, y1, x2, y2, score) and `labels [1, N]`.
+    fn mmdeploy(&self) -> Result<Vec<RawBox>, OnnxError> {
+        let OutputTensor {
+            shape: sd,
+            data: dets,
+        } = self.f32s(Some("dets"), 0)?;
+        let labels = self.f32s(Some("labels"), 1)?.data;
+        if sd.last() != Some(&5) || dets.len() / 5 != labels.len() {
+            return Err(self.mismatch(format!("dets {sd:?} do not match labels")));
+        }
+        Ok(dets
+            .chunks_exact(5)
+            .enumerate()
+            .map(|(i, r)| RawBox {
+                x0: r[0],
+                y0: r[1],
+                x1: r[2],
+                y1: r[3],
+                score: r[4],
+                class_id: labels[i],
+            })
+            .collect())
     }
 }
 
