@@ -7,7 +7,8 @@
 //! - [`traffic`]: the microsimulation (IDM, red lights, permissive left turns).
 //! - [`camera`]: the drone's motion as per-frame homographies.
 //! - [`scene`]: the static world canvas, its layers drawn by `ground`, `buildings`,
-//!   `markings` and `trees`; [`render`]: vehicles, projection, sensor.
+//!   `markings` and `trees`; [`render`]: vehicles (their looks in `vehicle_look`),
+//!   projection, sensor.
 //! - [`truth`]: what really happened, in the ground-truth format.
 
 mod buildings;
@@ -22,6 +23,7 @@ pub mod signal;
 pub mod traffic;
 mod trees;
 pub mod truth;
+mod vehicle_look;
 
 use anyhow::{Context, Result, bail};
 use opencv::core::{Mat, Size, Vector};
