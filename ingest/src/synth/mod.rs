@@ -6,17 +6,24 @@
 //! - [`signal`]: the fixed-time signal plan.
 //! - [`traffic`]: the microsimulation (IDM, red lights, permissive left turns).
 //! - [`camera`]: the drone's motion as per-frame homographies.
-//! - [`scene`]: the static world canvas; [`render`]: vehicles, projection, sensor.
+//! - [`scene`]: the static world canvas, its layers drawn by `ground`, `buildings`,
+//!   `markings` and `trees`; [`render`]: vehicles (their looks in `vehicle_look`),
+//!   projection, sensor.
 //! - [`truth`]: what really happened, in the ground-truth format.
 
+mod buildings;
 pub mod camera;
+mod ground;
 pub mod layout;
+mod markings;
 pub mod render;
 pub mod scenario;
 pub mod scene;
 pub mod signal;
 pub mod traffic;
+mod trees;
 pub mod truth;
+mod vehicle_look;
 
 use anyhow::{Context, Result, bail};
 use opencv::core::{Mat, Size, Vector};
