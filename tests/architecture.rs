@@ -1,5 +1,7 @@
 //! The layering of ARCHITECTURE.md, checked with `cargo tree`: the core never depends on
-//! OpenCV, ONNX Runtime or axum; the API never on OpenCV.
+//! OpenCV, ONNX Runtime, burn, axum or tokio; the worker never on burn or axum; the API,
+//! the prediction crate, the offline tools and the benches never on OpenCV or ONNX
+//! Runtime; and every module says what it is for.
 
 use std::collections::BTreeSet;
 use std::process::Command;
@@ -61,8 +63,32 @@ fn core_knows_nothing_of_video_models_http_or_tokio() {
             "hyper",
             "tower-http",
             "tokio",
+            "burn",
         ],
     );
+}
+
+#[test]
+fn the_worker_never_builds_the_prediction_networks_or_the_server() {
+    assert_free_of(
+        "urbanflow-ingest",
+        &["burn", "urbanflow-predict", "axum", "urbanflow-api"],
+    );
+}
+
+#[test]
+fn prediction_knows_nothing_of_video_models_or_http() {
+    assert_free_of(
+        "urbanflow-predict",
+        &["opencv", "opencv-sys", "ort", "ort-sys", "axum", "hyper"],
+    );
+}
+
+#[test]
+fn the_offline_tools_and_the_benches_never_link_opencv() {
+    for pkg in ["urbanflow-cli", "urbanflow-bench"] {
+        assert_free_of(pkg, &["opencv", "opencv-sys", "ort", "ort-sys"]);
+    }
 }
 
 #[test]
@@ -71,10 +97,11 @@ fn api_never_links_opencv() {
 }
 
 #[test]
-fn the_check_sees_what_ingest_links() {
+fn the_check_sees_what_ingest_and_predict_link() {
     // Guards the check itself: if cargo tree's output changed shape, this fails first.
     let deps = normal_deps("urbanflow-ingest");
     assert!(deps.contains("opencv") && deps.contains("ort"), "{deps:?}");
+    assert!(normal_deps("urbanflow-predict").contains("burn"));
 }
 
 /// Every module opens with a `//!` line that says what it is for.
@@ -82,7 +109,14 @@ fn the_check_sees_what_ingest_links() {
 fn every_module_says_what_it_is_for() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut missing = Vec::new();
-    for dir in ["src", "ingest/src", "api/src"] {
+    for dir in [
+        "src",
+        "ingest/src",
+        "api/src",
+        "predict/src",
+        "cli/src",
+        "bench/src",
+    ] {
         visit(&root.join(dir), &mut |p| {
             let text = std::fs::read_to_string(p).unwrap();
             if !text.trim_start().starts_with("//!") && !p.ends_with("tests.rs") {

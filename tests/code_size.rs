@@ -19,9 +19,6 @@ const MAX_FN_LINES: usize = 120;
 const ALLOWED: &[&str] = &[
     "ingest/src/detect/classical.rs",
     "ingest/src/detect/background.rs",
-    "ingest/src/detect/onnx.rs",
-    "ingest/src/synth/scene.rs",
-    "ingest/src/synth/render.rs",
 ];
 
 /// The folders whose `.rs` files are checked (those that exist), relative to the root.
