@@ -19,7 +19,7 @@ fi
 # A prediction model from the sample's pairs (once, and again when this build cannot load
 # the one recorded: its features changed), so that the prediction endpoints and
 # the viewer's overlay answer: a demonstration only, trained on one short recording; a
-# real model needs many recordings (README, "Prediction").
+# real model needs many recordings (docs/prediction.md).
 if ! ./target/debug/urbanflow models --db "$DB" --check >/dev/null 2>&1; then
   ./target/debug/urbanflow train --db "$DB" --out data/models \
     || echo "no prediction model (the sample has too few pairs); the prediction endpoints answer 503"

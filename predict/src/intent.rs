@@ -82,7 +82,7 @@ impl Default for IntentTrainConfig {
             seed: 7,
             // A training set holds a few hundred drivers: a small network, few epochs,
             // weight decay and thinned samples keep it from learning them one by one
-            // (README "Prediction" has the runs behind these).
+            // (docs/decisions/0023 and 0024 have the runs behind these).
             hidden: 32,
             epochs: 4,
             batch: 64,

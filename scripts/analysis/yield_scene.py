@@ -1,4 +1,4 @@
-"""How much of who-goes-first the scene holds (README, "Prediction"): gradient-boosted
+"""How much of who-goes-first the scene holds (docs/prediction.md): gradient-boosted
 trees on the training recordings' samples, scored on the held-out ones, from the pair's
 state alone and with the scene around it.
 
