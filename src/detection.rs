@@ -72,6 +72,50 @@ pub fn fold_axis(angle_rad: f64) -> f64 {
 /// No vehicle is wider, m: a box wider than this is vehicles side by side, merged.
 pub const MAX_VEHICLE_WIDTH_M: f64 = 2.8;
 
+/// No vehicle is longer, m: a box or a union of boxes longer than this is more than one
+/// vehicle (the longest class, a bus, is 12 m typical).
+pub const MAX_VEHICLE_LENGTH_M: f64 = 13.0;
+
+/// A vehicle at least this wide is a truck or a bus, one narrower a car or a van, m: the
+/// typical widths are 1.84 and 2.0 m against 2.5 and 2.55 m, and a width shows whole
+/// even when the frame's border cuts the vehicle's length.
+pub const BIG_VEHICLE_MIN_WIDTH_M: f64 = 2.3;
+
+/// No vehicle narrower than [`BIG_VEHICLE_MIN_WIDTH_M`] is longer, m (a van is 5.5 m
+/// typical): how far a box of a car or a van may be completed.
+pub const SMALL_VEHICLE_MAX_LENGTH_M: f64 = 6.2;
+
+/// A wide vehicle cut by the frame's border is a bus when more than this much of it
+/// shows, m: more than a truck's typical 9 m.
+pub const VISIBLE_BUS_MIN_LENGTH_M: f64 = 9.5;
+
+/// A narrow vehicle cut by the frame's border is a van when more than this much of it
+/// shows, m: more than a car's typical 4.6 m, short of a van's 5.5.
+pub const VISIBLE_VAN_MIN_LENGTH_M: f64 = 5.2;
+
+/// A vehicle this long or longer is a bus, m (12 m typical, trucks 9).
+pub const BUS_MIN_LENGTH_M: f64 = 10.7;
+
+/// A vehicle this long or longer (and shorter than a bus) is a truck, m.
+pub const TRUCK_MIN_LENGTH_M: f64 = 6.6;
+
+/// A vehicle shorter than this and narrower than [`MOTORCYCLE_MAX_WIDTH_M`] is a
+/// motorcycle, m (2.1 x 0.8 m typical).
+pub const MOTORCYCLE_MAX_LENGTH_M: f64 = 2.8;
+
+/// See [`MOTORCYCLE_MAX_LENGTH_M`], m.
+pub const MOTORCYCLE_MAX_WIDTH_M: f64 = 1.2;
+
+/// A vehicle this long or longer (short of a truck) is a van, m (5.5 m typical, cars
+/// 4.6)...
+pub const VAN_MIN_LENGTH_M: f64 = 5.15;
+
+/// ...and so is one this long or longer that is at least [`WIDE_VAN_MIN_WIDTH_M`] wide, m.
+pub const WIDE_VAN_MIN_LENGTH_M: f64 = 4.85;
+
+/// See [`WIDE_VAN_MIN_LENGTH_M`], m (vans 2.0 m wide, cars 1.84).
+pub const WIDE_VAN_MIN_WIDTH_M: f64 = 1.97;
+
 /// The typical footprint (length, width) of a class, m: what completes a box cut by the
 /// image border, and what the size classifier compares with.
 pub fn typical_size_m(class: VehicleClass) -> (f64, f64) {
@@ -88,13 +132,33 @@ pub fn typical_size_m(class: VehicleClass) -> (f64, f64) {
 /// measured width can lose the dark window bands along a bus's sides), vans from cars by
 /// length and width together.
 pub fn class_from_size(length_m: f64, width_m: f64) -> VehicleClass {
-    if length_m >= 10.7 {
+    if length_m >= BUS_MIN_LENGTH_M {
         VehicleClass::Bus
-    } else if length_m >= 6.6 {
+    } else if length_m >= TRUCK_MIN_LENGTH_M {
         VehicleClass::Truck
-    } else if length_m < 2.8 && width_m < 1.2 {
+    } else if length_m < MOTORCYCLE_MAX_LENGTH_M && width_m < MOTORCYCLE_MAX_WIDTH_M {
         VehicleClass::Motorcycle
-    } else if length_m >= 5.15 || (length_m >= 4.85 && width_m >= 1.97) {
+    } else if length_m >= VAN_MIN_LENGTH_M
+        || (length_m >= WIDE_VAN_MIN_LENGTH_M && width_m >= WIDE_VAN_MIN_WIDTH_M)
+    {
+        VehicleClass::Van
+    } else {
+        VehicleClass::Car
+    }
+}
+
+/// The class of a vehicle cut by the frame's border, from what shows of it, m: the width
+/// shows whole and tells big from small ([`BIG_VEHICLE_MIN_WIDTH_M`]); the visible
+/// length is only a lower bound on the vehicle's, so it tells a bus from a truck, or a
+/// van from a car, only when it is longer than the shorter class can be.
+pub fn class_from_visible_size(visible_length_m: f64, width_m: f64) -> VehicleClass {
+    if width_m >= BIG_VEHICLE_MIN_WIDTH_M {
+        if visible_length_m > VISIBLE_BUS_MIN_LENGTH_M {
+            VehicleClass::Bus
+        } else {
+            VehicleClass::Truck
+        }
+    } else if visible_length_m > VISIBLE_VAN_MIN_LENGTH_M {
         VehicleClass::Van
     } else {
         VehicleClass::Car
@@ -221,5 +285,47 @@ mod tests {
             let (l, w) = typical_size_m(c);
             assert_eq!(class_from_size(l, w), c);
         }
+    }
+
+    #[test]
+    fn classes_of_vehicles_cut_by_the_border() {
+        use VehicleClass::*;
+        for (visible_m, width_m, want) in [
+            // Wide: a bus once more shows than any truck has.
+            (9.6, 2.5, Bus),
+            (9.5, 2.5, Truck),
+            (3.0, 2.55, Truck),
+            (4.0, 2.3, Truck),
+            // Narrow: a van once more shows than any car has.
+            (5.3, 2.29, Van),
+            (5.2, 2.0, Car),
+            (2.5, 1.8, Car),
+            // However long what shows, a narrow vehicle is no truck.
+            (8.0, 2.0, Van),
+        ] {
+            assert_eq!(
+                class_from_visible_size(visible_m, width_m),
+                want,
+                "{visible_m} x {width_m} m"
+            );
+        }
+    }
+
+    #[test]
+    fn what_shows_of_a_typical_vehicle_past_its_rivals_gives_its_class() {
+        for c in [
+            VehicleClass::Car,
+            VehicleClass::Van,
+            VehicleClass::Truck,
+            VehicleClass::Bus,
+        ] {
+            let (l, w) = typical_size_m(c);
+            assert_eq!(class_from_visible_size(l, w), c);
+        }
+        // A narrow vehicle's length never exceeds what completion allows it.
+        let (van_l, van_w) = typical_size_m(VehicleClass::Van);
+        assert!(van_l < SMALL_VEHICLE_MAX_LENGTH_M && van_w < BIG_VEHICLE_MIN_WIDTH_M);
+        let (bus_l, _) = typical_size_m(VehicleClass::Bus);
+        assert!(bus_l < MAX_VEHICLE_LENGTH_M);
     }
 }
