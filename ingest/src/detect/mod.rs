@@ -82,6 +82,10 @@ pub struct DetectOptions {
     pub background_image: Option<PathBuf>,
     /// Keep the background's samples for [`second_look`] (about 420 MB at 1080p).
     pub keep_samples: bool,
+    /// Threads that run the classical detector, each with its own detector on the frames
+    /// it takes from the queue (at least one; 2 by default). The detections do not depend
+    /// on it: each frame is detected on its own, and they are sorted by frame.
+    pub threads: usize,
 }
 
 impl DetectOptions {
@@ -95,6 +99,7 @@ impl DetectOptions {
             road_mask: None,
             background_image: None,
             keep_samples: false,
+            threads: 2,
         }
     }
 }
@@ -354,9 +359,9 @@ pub fn second_look(
 }
 
 /// The vehicles of every aligned frame of `video` against `background` (the road mask
-/// on its canvas), decoded on one thread, detected on two (or by the ONNX `model`),
-/// with the vehicles that stood in the background before they drove off added; and how
-/// many frames were detected.
+/// on its canvas), decoded on one thread, detected on `opts.threads` (or by the ONNX
+/// `model`), with the vehicles that stood in the background before they drove off
+/// added; and how many frames were detected.
 fn detect_frames(
     video: &Path,
     stabilization: &Stabilization,
@@ -412,13 +417,13 @@ fn detect_frames(
             }
         }
         None => {
-            // Two workers on alternate frames, each with its own detector.
+            // Workers taking the frames in turn, each with its own detector.
             let rx = std::sync::Mutex::new(rx);
             // (frame, its detections; None when the frame could not be aligned)
             let (out_tx, out_rx) = std::sync::mpsc::channel::<(usize, Option<Vec<Detection>>)>();
             let result: Result<()> = std::thread::scope(|sc| {
                 let mut workers = Vec::new();
-                for _ in 0..2 {
+                for _ in 0..opts.threads.max(1) {
                     let detector = ClassicalDetector::new(
                         background,
                         Some(road_mask),
