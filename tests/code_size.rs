@@ -17,7 +17,6 @@ const MAX_FN_LINES: usize = 120;
 /// Files let off both rules, relative to the workspace root, while they are split by
 /// job; a file that grows past a rule is split, not added here.
 const ALLOWED: &[&str] = &[
-    "ingest/src/detect/classical.rs",
     "ingest/src/detect/background.rs",
 ];
 
