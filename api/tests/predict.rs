@@ -8,7 +8,7 @@ use http_body_util::BodyExt;
 use serde_json::{Value, json};
 use tower::ServiceExt;
 use urbanflow::dataset::*;
-use urbanflow::site::{SiteArm, SiteModel};
+use urbanflow::site::SiteModel;
 use urbanflow::store::Store;
 use urbanflow::types::*;
 use urbanflow_api::{AppState, app};
@@ -20,23 +20,7 @@ use urbanflow_predict::trajectory::TrajectoryTrainConfig;
 const FPS: f64 = 30.0;
 
 fn site() -> SiteModel {
-    let arm = |id: u32, heading_deg: f64| SiteArm {
-        id,
-        heading_deg,
-        stop_line_m: 12.0,
-        lanes_in: 2,
-        lanes_out: 1,
-        lane_width_m: 3.5,
-        center_line_offset_m: 0.0,
-    };
-    SiteModel {
-        name: "cross".into(),
-        m_per_px: 0.1,
-        center_ref_px: [960.0, 540.0],
-        arms: vec![arm(1, 0.0), arm(2, 90.0), arm(3, 180.0), arm(4, 270.0)],
-        road_polygon_ref_px: None,
-        notes: Vec::new(),
-    }
+    SiteModel::example_cross()
 }
 
 /// Car 1 drives east from the west arm straight on, car 2 north from the south arm and

@@ -521,26 +521,9 @@ pub(crate) mod tests {
     use urbanflow::dataset::{RecordingMeta, Track};
     use urbanflow::types::{PairKind, SectionId, VehicleClass};
 
-    /// A four-arm crossing: arms every 90° from the east, stop lines 12 m out, two entry
-    /// lanes and one exit lane of 3.5 m each (the core's own site tests use the same).
+    /// The core's four-arm test crossing.
     pub(crate) fn cross() -> SiteModel {
-        let arm = |id: u32, heading_deg: f64| SiteArm {
-            id,
-            heading_deg,
-            stop_line_m: 12.0,
-            lanes_in: 2,
-            lanes_out: 1,
-            lane_width_m: 3.5,
-            center_line_offset_m: 0.0,
-        };
-        SiteModel {
-            name: "cross".into(),
-            m_per_px: 0.1,
-            center_ref_px: [960.0, 540.0],
-            arms: vec![arm(1, 0.0), arm(2, 90.0), arm(3, 180.0), arm(4, 270.0)],
-            road_polygon_ref_px: None,
-            notes: vec![],
-        }
+        SiteModel::example_cross()
     }
 
     /// Two cars at 10 m/s, 30 fps: car 1 eastbound along y = -2 from x = -60, car 2

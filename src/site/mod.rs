@@ -131,6 +131,29 @@ impl SiteArm {
 const SHOULDER_M: f64 = 1.5;
 
 impl SiteModel {
+    /// A four-arm crossing for tests and examples: arms every 90° from the east, stop
+    /// lines 12 m out, two entry lanes and one exit lane of 3.5 m each, 0.1 m/px around
+    /// the centre of a 1920×1080 frame.
+    pub fn example_cross() -> SiteModel {
+        let arm = |id: u32, heading_deg: f64| SiteArm {
+            id,
+            heading_deg,
+            stop_line_m: 12.0,
+            lanes_in: 2,
+            lanes_out: 1,
+            lane_width_m: 3.5,
+            center_line_offset_m: 0.0,
+        };
+        SiteModel {
+            name: "cross".into(),
+            m_per_px: 0.1,
+            center_ref_px: [960.0, 540.0],
+            arms: vec![arm(1, 0.0), arm(2, 90.0), arm(3, 180.0), arm(4, 270.0)],
+            road_polygon_ref_px: None,
+            notes: vec![],
+        }
+    }
+
     /// Reads and checks a site file.
     pub fn read(path: &Path) -> Result<SiteModel, SiteError> {
         let text = std::fs::read_to_string(path).map_err(|source| SiteError::Io {
@@ -313,23 +336,7 @@ pub(crate) mod tests {
     use super::*;
 
     pub(crate) fn cross() -> SiteModel {
-        let arm = |id: u32, heading_deg: f64| SiteArm {
-            id,
-            heading_deg,
-            stop_line_m: 12.0,
-            lanes_in: 2,
-            lanes_out: 1,
-            lane_width_m: 3.5,
-            center_line_offset_m: 0.0,
-        };
-        SiteModel {
-            name: "cross".into(),
-            m_per_px: 0.1,
-            center_ref_px: [960.0, 540.0],
-            arms: vec![arm(1, 0.0), arm(2, 90.0), arm(3, 180.0), arm(4, 270.0)],
-            road_polygon_ref_px: None,
-            notes: vec![],
-        }
+        SiteModel::example_cross()
     }
 
     #[test]
