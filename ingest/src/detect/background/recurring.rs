@@ -1,0 +1,354 @@
+//! The road recurring between the vehicles of a queue: where the background is still far
+//! from the road's colour around, a value seen on separate visits close to it replaces
+//! one seen in one stretch of time.
+
+use super::colours::CellColours;
+use super::pixels::{is_valid, max_channel_gap};
+use super::restore::thin_bright;
+use super::waits::Waits;
+use super::{BackgroundConfig, RecurConfig};
+
+/// Where the background is still far from the typical colour around, looks among all
+/// the samples (not only stable runs) for a recurring value close to it. In a queue that
+/// moves up now and then, the road under it shows only in the gaps that pass by, a
+/// sample here and there, seldom three in a row; but it is the same colour each time,
+/// while each vehicle that waited there shows in one stretch of samples. So the
+/// background value is replaced when it came from one stretch of time (a vehicle
+/// waiting) and another value, seen in several samples on separate visits, is clearly
+/// closer to the road colour around. A lane marking, seen between passing vehicles all
+/// along, keeps its value; so does one that a queue covered for a while, since the
+/// waiting vehicle that could replace it is a single visit. A background value that no
+/// sample showed is a blend of the states seen there (the per-channel median of a road
+/// seen less than half the time and of vehicles that waited in turn): it is replaced by
+/// the value seen most often, on separate visits, when that is close to the road's
+/// colour. The colour around
+/// (`local_road_mode`) is the one seen most often there over the samples, and then a
+/// median over the cells around, so neither a vehicle that stood in the background nor
+/// a marking or a kerb next to a lane pulls it. Returns the pixels replaced.
+pub(super) fn restore_recurring(
+    image: &mut [u8],
+    samples: &[Vec<u8>],
+    typical: &CellColours,
+    cfg: &BackgroundConfig,
+) -> opencv::Result<usize> {
+    let width = typical.w;
+    let height = image.len() / 3 / width.max(1);
+    // Thin bright details (a marking, a roof's edge) go only with a replaced region
+    // beside them whose value lasted the same stretch of time (the vehicle they belong
+    // to): a marking that a vehicle of the road's colour covered twice at the end of
+    // the recording stays.
+    let thin = thin_bright(image, height, cfg.marking_max_px, cfg.differ_levels)?;
+    // Both halves of the image in parallel, each thread with its own slice.
+    let half = (image.len() / 3).div_ceil(2);
+    let (a, b) = image.split_at_mut(half * 3);
+    // (pixel, the stretch of the valid samples its value lasted)
+    let regions_in = |p0: usize, part: &mut [u8]| -> Vec<(usize, Option<(usize, usize)>)> {
+        let mut scratch = RecurScratch::default();
+        let mut replaced = Vec::new();
+        for i in 0..part.len() / 3 {
+            let p = p0 + i;
+            if thin[p] != 0 {
+                continue;
+            }
+            let bg = [part[i * 3], part[i * 3 + 1], part[i * 3 + 2]];
+            if let Some((c, stretch)) = recurring_road(p, bg, samples, typical, cfg, &mut scratch) {
+                part[i * 3..i * 3 + 3].copy_from_slice(&c);
+                replaced.push((p, Some(stretch)));
+            }
+        }
+        replaced
+    };
+    let replaced = std::thread::scope(|sc| {
+        let first = sc.spawn(|| regions_in(0, a));
+        let second = regions_in(half, b);
+        let mut all = first.join().expect("background thread");
+        all.extend(second);
+        all
+    });
+    let (pixels, stretches) = replaced.into_iter().unzip();
+    let regions = Waits {
+        pixels,
+        stretches,
+        width,
+        height,
+    };
+    let mut scratch = RecurScratch::default();
+    let details: Vec<(usize, [u8; 3])> = (0..thin.len())
+        .filter(|&p| thin[p] != 0)
+        .filter_map(|p| {
+            let bg = [image[p * 3], image[p * 3 + 1], image[p * 3 + 2]];
+            let (c, stretch) = recurring_road(p, bg, samples, typical, cfg, &mut scratch)?;
+            regions.one_near(p, stretch).then_some((p, c))
+        })
+        .collect();
+    for &(p, c) in &details {
+        image[p * 3..p * 3 + 3].copy_from_slice(&c);
+    }
+    Ok(regions.pixels.len() + details.len())
+}
+
+/// What `recurring_road` reuses from one pixel to the next.
+#[derive(Default)]
+struct RecurScratch {
+    vals: Vec<[u8; 3]>,
+    /// (sum of BGR, count, first index, last index), centre = sum / count.
+    clusters: Vec<([u32; 3], usize, usize, usize)>,
+    member: Vec<usize>,
+}
+
+/// `restore_recurring`'s test at pixel `p` of background value `bg`: the recurring
+/// value that replaces it, and the stretch of the valid samples (first, last) in which
+/// `bg`'s value lasted.
+fn recurring_road(
+    p: usize,
+    bg: [u8; 3],
+    samples: &[Vec<u8>],
+    typical: &CellColours,
+    cfg: &BackgroundConfig,
+    scratch: &mut RecurScratch,
+) -> Option<([u8; 3], (usize, usize))> {
+    let RecurConfig {
+        min_samples,
+        min_visits,
+        road_levels,
+        one_stretch,
+        max_stretch,
+        ..
+    } = cfg.recur;
+    let margin = cfg.differ_levels as f32;
+    let tol = cfg.stable_levels as i32;
+    let dist = max_channel_gap;
+    let RecurScratch {
+        vals,
+        clusters,
+        member,
+    } = scratch;
+    let bg = bg.map(|v| v as f32);
+    let r = typical.at(p)?;
+    let d_bg = dist(&bg, r);
+    if d_bg <= margin {
+        return None;
+    }
+    vals.clear();
+    vals.extend(
+        samples
+            .iter()
+            .map(|s| [s[p * 3], s[p * 3 + 1], s[p * 3 + 2]])
+            .filter(|q| is_valid(q)),
+    );
+    if vals.len() < 2 * min_samples {
+        return None;
+    }
+    clusters.clear();
+    member.clear();
+    for (j, v) in vals.iter().enumerate() {
+        let near = clusters.iter().position(|(sum, n, _, _)| {
+            (0..3).all(|c| ((sum[c] / *n as u32) as i32 - v[c] as i32).abs() <= tol)
+        });
+        let k = match near {
+            Some(k) => {
+                let cl = &mut clusters[k];
+                for (sum, &x) in cl.0.iter_mut().zip(v) {
+                    *sum += x as u32;
+                }
+                cl.1 += 1;
+                cl.3 = j;
+                k
+            }
+            None => {
+                clusters.push(([v[0] as u32, v[1] as u32, v[2] as u32], 1, j, j));
+                clusters.len() - 1
+            }
+        };
+        member.push(k);
+    }
+    let centre = |k: usize| -> [f32; 3] {
+        let (sum, n, _, _) = clusters[k];
+        [0, 1, 2].map(|c| sum[c] as f32 / n as f32)
+    };
+    // The background's own cluster: the one nearest its value.
+    let own = (0..clusters.len())
+        .min_by(|&a, &b| dist(&centre(a), &bg).total_cmp(&dist(&centre(b), &bg)))?;
+    // Its longest stretch: members at most one sample apart.
+    let n_own = clusters[own].1;
+    let (mut best, mut best_start, mut best_span) = (0usize, 0usize, 0usize);
+    let (mut run, mut start, mut prev) = (0usize, 0usize, None::<usize>);
+    for (j, _) in member.iter().enumerate().filter(|&(_, &m)| m == own) {
+        if prev.is_none_or(|q| j > q + 2) {
+            (run, start) = (0, j);
+        }
+        run += 1;
+        prev = Some(j);
+        if run > best {
+            (best, best_start, best_span) = (run, start, j - start + 1);
+        }
+    }
+    // Seen from the first samples to the last ones, it was there all along. Seen
+    // again after its stretch (a vehicle of its colour driving by, or a marking the
+    // shadows of passing vehicles cross), the road must show in one more visit.
+    let (_, _, first, last) = clusters[own];
+    let all_along = first <= 1 && last + 2 >= vals.len();
+    let dense = n_own as f32 >= one_stretch * (last - first + 1) as f32;
+    let need_visits = if dense { min_visits } else { min_visits + 1 };
+    // A value no sample showed is a blend of several states (the per-channel median
+    // of a road seen less than half the time and of vehicles that waited there in
+    // turn): never the background.
+    let blend = dist(&centre(own), &bg) > tol as f32;
+    if !blend
+        && (all_along
+            || (best as f32) < one_stretch * n_own as f32
+            || best_span as f32 > max_stretch * vals.len() as f32)
+    {
+        return None; // not one stretch of time: what the scene shows between vehicles
+    }
+    let need_visits = if blend { min_visits } else { need_visits };
+    // Visits of each cluster: stretches of its members with other values between.
+    let visits = |k: usize| -> usize {
+        let mut n = 0;
+        let mut prev: Option<usize> = None;
+        for (i, &m) in member.iter().enumerate() {
+            if m == k {
+                if prev.is_none_or(|q| i > q + 1) {
+                    n += 1;
+                }
+                prev = Some(i);
+            }
+        }
+        n
+    };
+    let road = (0..clusters.len())
+        .filter(|&k| {
+            let most_seen = (0..clusters.len()).all(|j| clusters[j].1 <= clusters[k].1);
+            (if blend { most_seen } else { k != own })
+                && clusters[k].1 >= min_samples
+                && visits(k) >= need_visits
+        })
+        .min_by(|&a, &b| dist(&centre(a), r).total_cmp(&dist(&centre(b), r)));
+    let c = centre(road?);
+    let d = dist(&c, r);
+    (d <= road_levels && d < d_bg - margin).then(|| {
+        (
+            c.map(|v| v.round().clamp(1.0, 255.0) as u8),
+            (best_start, best_start + best_span - 1),
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::BackgroundBuilder;
+    use super::*;
+    use crate::detect::background::test_scenes::*;
+    use urbanflow::rng::SimRng;
+
+    #[test]
+    fn a_blend_of_the_states_seen_where_vehicles_waited_in_turn_is_replaced_by_the_road() {
+        // `restore_recurring` alone: a yellow car waits (samples 0..8), the road shows
+        // between passing vehicles (8..27), a grey van waits (27..40). The road is seen
+        // most, but less than half the time: the per-channel median takes blue from
+        // the road and green and red from the van, a colour no sample showed.
+        let (empty, samples) = samples_of(40, 14, |k, f| match k {
+            0..8 => paint(f, 10, 5, 30, 13, [40, 200, 230]),
+            27.. => paint(f, 10, 5, 30, 13, [120, 118, 130]),
+            _ if k % 5 == 0 => paint(f, 10, 5, 30, 13, passing(k)),
+            _ => {}
+        });
+        let mut image = per_channel_medians(&samples);
+        let p = (9 * W + 20) * 3;
+        assert!(
+            image[p] < 100 && image[p + 1] > 110,
+            "a blend: {:?}",
+            &image[p..p + 3]
+        );
+        let typical = CellColours::uniform(W, H, [88.0; 3]);
+        restore_recurring(&mut image, &samples, &typical, &BackgroundConfig::default()).unwrap();
+        let wrong = wrong_in(&image, &empty, 10..30, 5..13);
+        assert!(
+            wrong <= 8,
+            "{wrong} of 160 px where they waited are not road"
+        );
+    }
+
+    #[test]
+    fn a_waiting_vehicle_is_replaced_though_one_of_its_colour_drives_by_later() {
+        // `restore_recurring` alone: a white van waits (samples 0..20), the road shows
+        // between the vehicles of the queue moving up, and a white car drives by once.
+        let mut rng = SimRng::new(12);
+        let empty = road(&mut rng);
+        let typical = CellColours::uniform(W, H, [88.0; 3]);
+        let cfg = BackgroundConfig::default();
+        let van = [236, 238, 240];
+        let samples: Vec<Vec<u8>> = (0..40)
+            .map(|k| {
+                let mut f = empty.clone();
+                match k {
+                    0..20 | 33 => paint(&mut f, 10, 5, 30, 13, van),
+                    _ if k % 3 != 0 => paint(&mut f, 10, 5, 30, 13, passing(k)),
+                    _ => {}
+                }
+                noisy(&f, &mut rng, 1.0)
+            })
+            .collect();
+        let mut image = empty.clone();
+        paint(&mut image, 10, 5, 30, 13, van);
+        restore_recurring(&mut image, &samples, &typical, &cfg).unwrap();
+        let wrong = wrong_in(&image, &empty, 10..30, 5..13);
+        assert!(wrong <= 8, "{wrong} of 160 px under the van are not road");
+    }
+
+    #[test]
+    fn the_road_seen_only_between_queued_vehicles_is_the_background() {
+        let mut rng = SimRng::new(7);
+        let empty = road(&mut rng);
+        let mut b = BackgroundBuilder::new(W, H, BackgroundConfig::default());
+        for k in 0..40 {
+            let mut f = empty.clone();
+            match k {
+                // One vehicle waits, the queue creeps on (the road shows in single
+                // samples between the vehicles rolling by), the next one waits.
+                0..15 => paint(&mut f, 10, 5, 30, 13, [236, 238, 240]),
+                15..25 if k % 3 != 1 => paint(&mut f, 10, 5, 30, 13, passing(k)),
+                15..25 => {}
+                _ => paint(&mut f, 10, 5, 30, 13, [40, 40, 160]),
+            }
+            b.add_reference_pixels(noisy(&f, &mut rng, 1.0));
+        }
+        let bg = b.build().unwrap();
+        let wrong = wrong_in(&bg.image, &empty, 10..30, 5..13);
+        assert!(wrong <= 8, "{wrong} of 160 px under the queue are not road");
+    }
+
+    #[test]
+    fn a_marking_keeps_its_colour_when_vehicles_close_to_the_road_colour_covered_it() {
+        // `restore_recurring` alone, on a background that is right: the lane line.
+        let mut rng = SimRng::new(8);
+        let empty = road(&mut rng);
+        let typical = CellColours::uniform(W, H, [88.0; 3]);
+        let cfg = BackgroundConfig::default();
+        for waits_at_the_end in [false, true] {
+            let samples: Vec<Vec<u8>> = (0..40)
+                .map(|k| {
+                    let mut f = empty.clone();
+                    if waits_at_the_end && k >= 28 {
+                        // A grey car, close to the road's colour, waits on the line.
+                        paint(&mut f, 10, 17, 30, 24, [110, 112, 116]);
+                    } else if k % 5 == 2 {
+                        // Traffic drives over it now and then: grey cars all along,
+                        // or cars of every colour.
+                        let c = if waits_at_the_end {
+                            passing(k)
+                        } else {
+                            [108, 110, 114]
+                        };
+                        paint(&mut f, 10, 17, 30, 24, c);
+                    }
+                    noisy(&f, &mut rng, 1.0)
+                })
+                .collect();
+            let mut image = empty.clone();
+            let n = restore_recurring(&mut image, &samples, &typical, &cfg).unwrap();
+            assert_eq!(n, 0, "waits at the end: {waits_at_the_end}");
+            assert_eq!(image, empty);
+        }
+    }
+}

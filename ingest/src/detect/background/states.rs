@@ -1,0 +1,196 @@
+//! Per pixel, the stable states of the samples (the main one and a second one), after
+//! the samples' exposure is normalised; the mask of the pixels with a second state.
+
+use super::BackgroundConfig;
+use super::parts::in_two_halves;
+use super::pixels::{differs, is_valid, lum};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+/// Scales each sample so that its typical ratio to the samples' median is 1 (the
+/// drone's exposure drifts), from a sparse grid of pixels (canvas indices).
+pub(super) fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
+    let reference: Vec<f32> = {
+        let samples = &*samples;
+        in_two_halves(grid.len(), |range| {
+            let mut column = Vec::with_capacity(samples.len());
+            grid[range]
+                .iter()
+                .map(|&p| {
+                    column.clear();
+                    column.extend(
+                        samples
+                            .iter()
+                            .map(|s| &s[p * 3..p * 3 + 3])
+                            .filter(|q| is_valid(q))
+                            .map(lum),
+                    );
+                    if column.is_empty() {
+                        return 0.0;
+                    }
+                    let m = column.len() / 2;
+                    *column.select_nth_unstable_by(m, f32::total_cmp).1
+                })
+                .collect()
+        })
+    };
+    let normalise = |s: &mut Vec<u8>| {
+        let mut ratios: Vec<f32> = grid
+            .iter()
+            .zip(&reference)
+            .filter_map(|(&p, &r)| {
+                let a = &s[p * 3..p * 3 + 3];
+                (is_valid(a) && r > 40.0).then(|| lum(a) / r)
+            })
+            .filter(|r| *r > 0.0)
+            .collect();
+        let Some(gain) = median_ratio(&mut ratios) else {
+            return;
+        };
+        if (gain - 1.0).abs() < 0.005 {
+            return;
+        }
+        let lut: Vec<u8> = (0..256)
+            .map(|v| ((v as f32 / gain).round().clamp(1.0, 255.0)) as u8)
+            .collect();
+        for px in s.chunks_exact_mut(3) {
+            if is_valid(px) {
+                for c in px {
+                    *c = lut[*c as usize];
+                }
+            }
+        }
+    };
+    // Each sample's gain on its own: half of them on a second thread.
+    let (a, b) = samples.split_at_mut(samples.len() / 2);
+    std::thread::scope(|sc| {
+        sc.spawn(|| a.iter_mut().for_each(normalise));
+        b.iter_mut().for_each(normalise);
+    });
+}
+
+/// The median of exposure ratios taken on a sparse grid; `None` with too few of them.
+pub(in crate::detect) fn median_ratio(ratios: &mut [f32]) -> Option<f32> {
+    if ratios.len() < 50 {
+        return None;
+    }
+    let m = ratios.len() / 2;
+    Some(*ratios.select_nth_unstable_by(m, f32::total_cmp).1)
+}
+
+/// Per pixel, its stable states: means of runs of three consecutive samples that agree
+/// (a vehicle driving by never makes one; the road does, and so does a vehicle waiting).
+/// The main state is the median of the stable runs that agree with their median (the
+/// plain median where no run is stable); a second state is the median of the other
+/// stable runs when there are `min_runs` of them. Returns the main states (BGR) and the
+/// second ones (BGR + a fourth byte, 1 where there is one).
+pub(super) fn stable_states(
+    samples: &[Vec<u8>],
+    n_px: usize,
+    cfg: &BackgroundConfig,
+) -> (Vec<u8>, Vec<u8>) {
+    let mut main = vec![0u8; n_px * 3];
+    let mut second = vec![0u8; n_px * 4];
+    let stable = cfg.stable_levels;
+    let near = cfg.differ_levels;
+    // Both halves of the image in parallel; each thread owns its slices of both outputs.
+    let half = n_px.div_ceil(2);
+    let (m_a, m_b) = main.split_at_mut(half * 3);
+    let (s_a, s_b) = second.split_at_mut(half * 4);
+    let work = |p0: usize, main: &mut [u8], second: &mut [u8]| {
+        let mut vals: Vec<[u8; 3]> = Vec::with_capacity(samples.len());
+        let mut runs: Vec<[u8; 3]> = Vec::with_capacity(samples.len());
+        let mut chan: Vec<u8> = Vec::with_capacity(samples.len());
+        for (i, (out, alt)) in main
+            .chunks_exact_mut(3)
+            .zip(second.chunks_exact_mut(4))
+            .enumerate()
+        {
+            let p = (p0 + i) * 3;
+            vals.clear();
+            vals.extend(
+                samples
+                    .iter()
+                    .map(|s| [s[p], s[p + 1], s[p + 2]])
+                    .filter(|q| is_valid(q)),
+            );
+            if vals.is_empty() {
+                continue;
+            }
+            // A pixel that never changes (most of the scene) is its mean.
+            let (mut lo, mut hi) = ([255u8; 3], [0u8; 3]);
+            for v in &vals {
+                for c in 0..3 {
+                    lo[c] = lo[c].min(v[c]);
+                    hi[c] = hi[c].max(v[c]);
+                }
+            }
+            if (0..3).all(|c| hi[c] - lo[c] <= stable) {
+                for c in 0..3 {
+                    let sum: u32 = vals.iter().map(|v| v[c] as u32).sum();
+                    out[c] = ((sum + vals.len() as u32 / 2) / vals.len() as u32).max(1) as u8;
+                }
+                continue;
+            }
+            runs.clear();
+            for t in vals.windows(3) {
+                let ok = (0..3).all(|c| {
+                    let (lo, hi) = (
+                        t[0][c].min(t[1][c]).min(t[2][c]),
+                        t[0][c].max(t[1][c]).max(t[2][c]),
+                    );
+                    hi - lo <= stable
+                });
+                if ok {
+                    runs.push([0, 1, 2].map(|c| {
+                        ((t[0][c] as u16 + t[1][c] as u16 + t[2][c] as u16 + 1) / 3) as u8
+                    }));
+                }
+            }
+            let source: &[[u8; 3]] = if runs.is_empty() { &vals } else { &runs };
+            let m = channel_median(source, &mut chan);
+            out.copy_from_slice(&m);
+            if out == [0, 0, 0] {
+                out[0] = 1;
+            }
+            if runs.len() < cfg.min_runs {
+                continue;
+            }
+            runs.retain(|r| differs(r, &m, near));
+            if runs.len() < cfg.min_runs {
+                continue;
+            }
+            let m2 = channel_median(&runs, &mut chan);
+            alt[..3].copy_from_slice(&m2);
+            if alt[..3] == [0, 0, 0] {
+                alt[0] = 1;
+            }
+            alt[3] = 1;
+        }
+    };
+    std::thread::scope(|sc| {
+        sc.spawn(|| work(0, m_a, s_a));
+        work(half, m_b, s_b);
+    });
+    (main, second)
+}
+
+pub(super) fn channel_median(values: &[[u8; 3]], scratch: &mut Vec<u8>) -> [u8; 3] {
+    [0, 1, 2].map(|c| {
+        scratch.clear();
+        scratch.extend(values.iter().map(|v| v[c]));
+        let m = scratch.len() / 2;
+        *scratch.select_nth_unstable(m).1
+    })
+}
+
+/// 255 where a pixel has a second state, opened by a disk of `d` px: what is left are
+/// the areas a vehicle waited on, not the edges of lane markings that the drone's
+/// sub-pixel jitter makes flicker.
+pub(super) fn open_mask(second: &[u8], w: usize, h: usize, d: i32) -> opencv::Result<Vec<u8>> {
+    let m: Vec<u8> = second.chunks_exact(4).map(|a| a[3] * 255).collect();
+    let m = crate::cvmat::mat_from_slice(&m, 1, h)?;
+    let out = crate::cvmat::morph(&m, imgproc::MORPH_OPEN, &crate::cvmat::disk(d)?)?;
+    debug_assert_eq!(out.total(), w * h);
+    Ok(out.data_bytes()?.to_vec())
+}

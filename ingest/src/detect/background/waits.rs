@@ -1,0 +1,251 @@
+//! The stretches of time a pixel's value lasted (one vehicle's wait), the pixels a
+//! repair replaced with theirs, and the rim of a vehicle that came and went with them.
+
+use super::BackgroundConfig;
+use super::colours::CellColours;
+use super::pixels::{differs, is_valid, max_channel_gap, shows};
+
+/// How far around a pixel put back `restore` looks for the rim of its vehicle, px.
+const RIM_PX: usize = 6;
+
+/// Pixels a repair replaced (ascending), each with the stretch of samples (first, last)
+/// in which the value it replaced lasted (none when that was not one wait), looked up
+/// around a pixel by binary search: a detail beside them goes with them when its value
+/// lasted the same stretch, as the same vehicle's.
+pub(super) struct Waits {
+    pub(super) pixels: Vec<usize>,
+    pub(super) stretches: Vec<Option<(usize, usize)>>,
+    pub(super) width: usize,
+    pub(super) height: usize,
+}
+
+impl Waits {
+    pub(super) fn of(
+        image: &[u8],
+        second: &[u8],
+        samples: &[Vec<u8>],
+        pixels: Vec<usize>,
+        cfg: &BackgroundConfig,
+        height: usize,
+    ) -> Waits {
+        debug_assert!(pixels.is_sorted());
+        let stretches = pixels
+            .iter()
+            .map(|&p| {
+                waiting_stretch(
+                    samples,
+                    p,
+                    &second[p * 4..p * 4 + 3],
+                    &image[p * 3..p * 3 + 3],
+                    cfg,
+                )
+            })
+            .collect();
+        Waits {
+            pixels,
+            stretches,
+            width: image.len() / 3 / height.max(1),
+            height,
+        }
+    }
+
+    /// These and `more` (pixels not among these, with their stretches), in order.
+    pub(super) fn with(self, more: Vec<(usize, Option<(usize, usize)>)>) -> Waits {
+        let mut all: Vec<(usize, Option<(usize, usize)>)> = self
+            .pixels
+            .into_iter()
+            .zip(self.stretches)
+            .chain(more)
+            .collect();
+        all.sort_unstable_by_key(|&(p, _)| p);
+        let (pixels, stretches) = all.into_iter().unzip();
+        Waits {
+            pixels,
+            stretches,
+            ..self
+        }
+    }
+
+    /// The pixels within `RIM_PX` of `p` (a square), in the image.
+    fn window(&self, p: usize) -> impl Iterator<Item = usize> + use<> {
+        let (w, h) = (self.width, self.height);
+        let (x, y) = (p % w, p / w);
+        let ys = y.saturating_sub(RIM_PX)..(y + RIM_PX + 1).min(h);
+        let xs = x.saturating_sub(RIM_PX)..(x + RIM_PX + 1).min(w);
+        ys.flat_map(move |yy| xs.clone().map(move |xx| yy * w + xx))
+    }
+
+    /// Whether one of these within `RIM_PX` of `p` waited in `(first, last)`, give or
+    /// take a sample.
+    pub(super) fn one_near(&self, p: usize, (first, last): (usize, usize)) -> bool {
+        self.window(p).any(|q| {
+            self.pixels
+                .binary_search(&q)
+                .ok()
+                .and_then(|i| self.stretches[i])
+                .is_some_and(|(f, l)| f.abs_diff(first) <= 1 && l.abs_diff(last) <= 1)
+        })
+    }
+}
+
+/// The pixels within `RIM_PX` of `put_back` (not in it) whose main state, not of the
+/// road's colour around (`road`: the colour seen most often there), came and went
+/// (`came_and_went`) in the stretch of time, give or take a sample, that the main state
+/// of one of those within `RIM_PX` of them lasted.
+pub(super) fn rim_came_and_went(
+    image: &[u8],
+    second: &[u8],
+    road: &CellColours,
+    samples: &[Vec<u8>],
+    put_back: &Waits,
+    cfg: &BackgroundConfig,
+    height: usize,
+) -> Vec<usize> {
+    let n_px = image.len() / 3;
+    debug_assert_eq!(put_back.height, height);
+    let mut near = vec![false; n_px];
+    for &p in &put_back.pixels {
+        for q in put_back.window(p) {
+            near[q] = second[q * 4 + 3] != 0;
+        }
+    }
+    for &p in &put_back.pixels {
+        near[p] = false;
+    }
+    (0..n_px)
+        .filter(|&p| near[p])
+        .filter(|&p| {
+            let (alt, main) = (&second[p * 4..p * 4 + 3], &image[p * 3..p * 3 + 3]);
+            // A main state of the road's colour is the road, whatever stood there
+            // before and after it (the vehicles of a queue move up together).
+            let main_f = [main[0] as f32, main[1] as f32, main[2] as f32];
+            if road
+                .at(p)
+                .is_none_or(|r| max_channel_gap(&main_f, r) <= cfg.differ_levels as f32)
+            {
+                return false;
+            }
+            came_and_went(samples, p, alt, main, cfg).is_some_and(|s| put_back.one_near(p, s))
+        })
+        .collect()
+}
+
+/// The longest stretch of samples in which pixel `p` shows `inner` (within
+/// `differ_levels`), its samples at most three apart and no `outer` between them, when
+/// it is one vehicle's wait: at least `one_stretch` of the samples showing `inner`, and
+/// at least `MIN_WAIT_SHARE` of all samples, as a waiting vehicle must be to be in the
+/// median. Its first and last sample.
+pub(super) fn waiting_stretch(
+    samples: &[Vec<u8>],
+    p: usize,
+    outer: &[u8],
+    inner: &[u8],
+    cfg: &BackgroundConfig,
+) -> Option<(usize, usize)> {
+    let levels = cfg.differ_levels;
+    let (mut best, mut best_n) = ((0usize, 0usize), 0usize);
+    let (mut start, mut n, mut prev) = (0usize, 0usize, None::<usize>);
+    let (mut n_inner, mut n_valid) = (0usize, 0usize);
+    for (j, s) in samples.iter().enumerate() {
+        let px = &s[p * 3..p * 3 + 3];
+        if !is_valid(px) {
+            continue;
+        }
+        n_valid += 1;
+        if !differs(px, outer, levels) {
+            prev = None;
+        } else if !differs(px, inner, levels) {
+            n_inner += 1;
+            if prev.is_none_or(|q| j > q + 3) {
+                (start, n) = (j, 0);
+            }
+            n += 1;
+            prev = Some(j);
+            if n > best_n {
+                (best, best_n) = ((start, j), n);
+            }
+        }
+    }
+    let enough = best_n > 0
+        && best_n as f32 >= cfg.recur.one_stretch * n_inner as f32
+        && best_n as f32 >= MIN_WAIT_SHARE * n_valid as f32;
+    enough.then_some(best)
+}
+
+/// What `waiting_stretch` takes for a wait in the median: this share of the samples.
+const MIN_WAIT_SHARE: f32 = 0.4;
+
+/// Whether pixel `p` shows `inner` in one vehicle's wait (`waiting_stretch`) and `outer`
+/// in at least `min_samples` samples before it and as many after it: something stood
+/// there once, came and went, and `outer` is what the place shows without it. Its
+/// stretch. (The time pattern alone does not say which state is the road: a queue's
+/// spot shows a vehicle leaving at the start, the road, and a vehicle arriving at the
+/// end. `restore` asks the same stretch of a put-back pixel nearby.)
+fn came_and_went(
+    samples: &[Vec<u8>],
+    p: usize,
+    outer: &[u8],
+    inner: &[u8],
+    cfg: &BackgroundConfig,
+) -> Option<(usize, usize)> {
+    let (first, last) = waiting_stretch(samples, p, outer, inner, cfg)?;
+    let seen = |part: &[Vec<u8>]| {
+        part.iter()
+            .filter(|s| shows(s, p, outer, cfg.differ_levels))
+            .count()
+    };
+    let min = cfg.recur.min_samples;
+    (seen(&samples[..first]) >= min && seen(&samples[last + 1..]) >= min).then_some((first, last))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_scenes::*;
+
+    #[test]
+    fn the_rim_of_a_vehicle_that_came_and_went_is_the_road_too() {
+        // A white truck waits 24 of 40 samples in the middle of the recording; its
+        // shadow falls on a yellow centre line beside it. The shadowed line is closer to
+        // the asphalt's grey than the line is, so only when it goes with the truck's
+        // stretch of time is the line put back.
+        let yellow = [40, 165, 195];
+        let shade = |c: [u8; 3]| c.map(|v| (v as f32 * 0.45) as u8);
+        let on_road = |f: &mut [u8]| paint(f, 40, 0, 44, H, yellow);
+        let (empty, samples) = samples_on(40, 12, on_road, |k, f| {
+            if (8..32).contains(&k) {
+                paint(f, 18, 6, 38, 34, [228, 230, 232]);
+                paint(f, 38, 8, 48, 36, shade([88, 88, 88]));
+                paint(f, 40, 8, 44, 36, shade(yellow));
+            }
+        });
+        let bg = background_of(samples);
+        // The truck's body and its shadow on the asphalt are road again...
+        let body = wrong_in(&bg.image, &empty, 20..36, 8..32);
+        assert!(body <= 8, "{body} of 384 px under the truck are not road");
+        // ...and the yellow line under its shadow is yellow.
+        let line = wrong_in(&bg.image, &empty, 40..44, 10..34);
+        assert!(
+            line <= 4,
+            "{line} of 96 px of the shadowed line are not the line"
+        );
+    }
+
+    #[test]
+    fn what_stood_before_and_after_the_road_in_a_tree_shadow_stays_out() {
+        // A spot in a tree's shadow where a white car stands for the first 6 samples and
+        // another for the last 6: the shadowed asphalt came and went just as a waiting
+        // vehicle does, but nothing put back around it waited in that stretch of time.
+        let tree_shadow = |f: &mut [u8]| paint(f, 10, 4, 50, 36, [40, 42, 44]);
+        let (empty, samples) = samples_on(40, 13, tree_shadow, |k, f| {
+            if !(6..34).contains(&k) {
+                paint(f, 20, 10, 40, 20, [226, 228, 230]);
+            }
+        });
+        let bg = background_of(samples);
+        let wrong = wrong_in(&bg.image, &empty, 20..40, 10..20);
+        assert!(
+            wrong <= 4,
+            "{wrong} of 200 px of the shadowed spot are not the road"
+        );
+    }
+}
