@@ -9,10 +9,35 @@ use opencv::core::{self, Mat, Point, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-/// The side of the cells that typical colours are taken over, px.
-const CELL: usize = 16;
+/// The side of the cells that typical colours are taken over, px: a colour per cell of
+/// 256 pixels, not per pixel (on a 4K canvas a colour per pixel is 100 MB).
+pub(super) const CELL_PX: usize = 16;
 
-/// The typical colour around each pixel of the pixels not `excluded`: per cell of `CELL`
+/// A typical colour (`local_median`) needs this many cells with a colour around it: any
+/// cell of road that was seen gives the colour of the road around.
+const TYPICAL_MIN_CELLS: usize = 1;
+
+/// The colours seen most often (`local_road_mode`) are binned by brightness (the sum of
+/// the channels, 0 to 765) in bins of this many levels: 64 bins.
+const MODE_BIN_LEVELS: usize = 12;
+
+/// The brightness bins of `local_road_mode`.
+const MODE_BINS: usize = 3 * 256 / MODE_BIN_LEVELS;
+
+/// The peak of the brightness histogram is taken over the bins this far on either side
+/// of one (three bins, 36 levels), and the colours of the bins as far from the peak are
+/// the road's: the road's brightness varies across a cell and over the recording.
+const MODE_PEAK_REACH_BINS: usize = 1;
+
+/// The cells around a cell (`spread_cells`) reach at least this far on each side, cells,
+/// however small the window: a cell and its eight neighbours.
+const SPREAD_MIN_REACH_CELLS: usize = 1;
+
+/// A local mean needs a box-filtered weight above this, px: the weight is a sum of
+/// ones (one per unambiguous pixel), so anything above a half is a pixel at least.
+const MEAN_MIN_WEIGHT_PX: f32 = 0.5;
+
+/// The typical colour around each pixel of the pixels not `excluded`: per cell of `CELL_PX`
 /// px the channel medians (of `min_px` pixels or more), then the medians of those over
 /// the cells within about `window` px. Medians, not means: the
 /// lane markings, kerbs and stains next to a lane are a minority of any neighbourhood
@@ -25,17 +50,17 @@ pub(super) fn local_median(
     window: i32,
     min_px: usize,
 ) -> CellColours {
-    let (cw, ch) = (w.div_ceil(CELL), h.div_ceil(CELL));
+    let (cw, ch) = (w.div_ceil(CELL_PX), h.div_ceil(CELL_PX));
     // Rows of cells in two halves, one per core.
     let cells: Vec<Option<[u8; 3]>> = in_two_halves(ch, |rows| {
         let mut cells = Vec::with_capacity(rows.len() * cw);
-        let mut chan: Vec<u8> = Vec::with_capacity(CELL * CELL);
-        let mut vals: Vec<[u8; 3]> = Vec::with_capacity(CELL * CELL);
+        let mut chan: Vec<u8> = Vec::with_capacity(CELL_PX * CELL_PX);
+        let mut vals: Vec<[u8; 3]> = Vec::with_capacity(CELL_PX * CELL_PX);
         for cy in rows {
             for cx in 0..cw {
                 vals.clear();
-                for y in cy * CELL..((cy + 1) * CELL).min(h) {
-                    for x in cx * CELL..((cx + 1) * CELL).min(w) {
+                for y in cy * CELL_PX..((cy + 1) * CELL_PX).min(h) {
+                    for x in cx * CELL_PX..((cx + 1) * CELL_PX).min(w) {
                         let p = y * w + x;
                         let px = &image[p * 3..p * 3 + 3];
                         if excluded[p] == 0 && is_valid(px) {
@@ -48,7 +73,7 @@ pub(super) fn local_median(
         }
         cells
     });
-    spread_cells(&cells, w, h, window, 1)
+    spread_cells(&cells, w, h, window, TYPICAL_MIN_CELLS)
 }
 
 /// The cells of a road colour by `local_road_mode` must have this many cells with a
@@ -58,7 +83,7 @@ pub(super) fn local_median(
 const MODE_MIN_CELLS: usize = 9;
 
 /// The typical road colour around each pixel from the samples themselves: per cell of
-/// `CELL` px, over the pixels not `excluded` in every sample, the colours of the most
+/// `CELL_PX` px, over the pixels not `excluded` in every sample, the colours of the most
 /// common brightness (the road: it shows in every gap between vehicles, in one colour,
 /// while the vehicles that pass or wait there each have their own), at least `min_px`
 /// of them; then the medians of those over the cells within about `window` px (of
@@ -73,22 +98,19 @@ pub(super) fn local_road_mode(
     window: i32,
     min_px: usize,
 ) -> CellColours {
-    // Brightness (sum of the channels) in bins of 12 levels.
-    const BIN: usize = 12;
-    const BINS: usize = 3 * 256 / BIN;
-    let (cw, ch) = (w.div_ceil(CELL), h.div_ceil(CELL));
+    let (cw, ch) = (w.div_ceil(CELL_PX), h.div_ceil(CELL_PX));
     // Rows of cells in two halves, one per core.
     let cells: Vec<Option<[u8; 3]>> = in_two_halves(ch, |rows| {
         let mut cells = Vec::with_capacity(rows.len() * cw);
-        let mut hist = [0usize; BINS];
+        let mut hist = [0usize; MODE_BINS];
         let mut chan: Vec<u8> = Vec::new();
         let mut vals: Vec<[u8; 3]> = Vec::new();
         for cy in rows {
             for cx in 0..cw {
                 let pixels = || {
-                    (cy * CELL..((cy + 1) * CELL).min(h))
+                    (cy * CELL_PX..((cy + 1) * CELL_PX).min(h))
                         .flat_map(move |y| {
-                            (cx * CELL..((cx + 1) * CELL).min(w)).map(move |x| y * w + x)
+                            (cx * CELL_PX..((cx + 1) * CELL_PX).min(w)).map(move |x| y * w + x)
                         })
                         .filter(|&p| excluded[p] == 0)
                 };
@@ -97,19 +119,22 @@ pub(super) fn local_road_mode(
                     for s in samples {
                         let px = &s[p * 3..p * 3 + 3];
                         if is_valid(px) {
-                            hist[lum(px) as usize / BIN] += 1;
+                            hist[lum(px) as usize / MODE_BIN_LEVELS] += 1;
                         }
                     }
                 }
-                // The peak of the histogram summed over three neighbouring bins.
-                let peak = (1..BINS - 1)
-                    .max_by_key(|&b| hist[b - 1] + hist[b] + hist[b + 1])
-                    .unwrap_or(1);
+                // The peak of the histogram summed over neighbouring bins.
+                let reach = MODE_PEAK_REACH_BINS;
+                let peak = (reach..MODE_BINS - reach)
+                    .max_by_key(|&b| hist[b - reach..=b + reach].iter().sum::<usize>())
+                    .unwrap_or(reach);
                 vals.clear();
                 for p in pixels() {
                     for s in samples {
                         let px = &s[p * 3..p * 3 + 3];
-                        if is_valid(px) && (lum(px) as usize / BIN).abs_diff(peak) <= 1 {
+                        if is_valid(px)
+                            && (lum(px) as usize / MODE_BIN_LEVELS).abs_diff(peak) <= reach
+                        {
                             vals.push([px[0], px[1], px[2]]);
                         }
                     }
@@ -122,7 +147,7 @@ pub(super) fn local_road_mode(
     spread_cells(&cells, w, h, window, MODE_MIN_CELLS)
 }
 
-/// A colour per cell of `CELL` px (BGR), unknown where `None`: the typical colours
+/// A colour per cell of `CELL_PX` px (BGR), unknown where `None`: the typical colours
 /// around, kept per cell rather than per pixel (on a 4K canvas a colour per pixel is
 /// 100 MB).
 #[derive(Debug, Clone)]
@@ -137,17 +162,17 @@ impl CellColours {
     /// The colour at pixel `p` (`y × w + x`).
     pub(super) fn at(&self, p: usize) -> Option<&[f32; 3]> {
         let (x, y) = (p % self.w, p / self.w);
-        self.cells[(y / CELL) * self.cw + x / CELL].as_ref()
+        self.cells[(y / CELL_PX) * self.cw + x / CELL_PX].as_ref()
     }
 
     /// One colour everywhere on a `w` × `h` canvas.
     #[cfg(test)]
     pub(super) fn uniform(w: usize, h: usize, c: [f32; 3]) -> CellColours {
-        let cw = w.div_ceil(CELL);
+        let cw = w.div_ceil(CELL_PX);
         CellColours {
             w,
             cw,
-            cells: vec![Some(c); cw * h.div_ceil(CELL)],
+            cells: vec![Some(c); cw * h.div_ceil(CELL_PX)],
         }
     }
 
@@ -174,10 +199,10 @@ fn spread_cells(
     window: i32,
     min_cells: usize,
 ) -> CellColours {
-    let (cw, ch) = (w.div_ceil(CELL), h.div_ceil(CELL));
+    let (cw, ch) = (w.div_ceil(CELL_PX), h.div_ceil(CELL_PX));
     let mut chan: Vec<u8> = Vec::new();
     let mut vals: Vec<[u8; 3]> = Vec::new();
-    let k = ((window as usize).div_ceil(CELL) / 2).max(1) as isize;
+    let k = ((window as usize).div_ceil(CELL_PX) / 2).max(SPREAD_MIN_REACH_CELLS) as isize;
     let mut smooth: Vec<Option<[f32; 3]>> = vec![None; cw * ch];
     for cy in 0..ch as isize {
         for cx in 0..cw as isize {
@@ -250,7 +275,7 @@ pub(super) fn local_mean(
     let (sum, n) = (sum.data_typed::<f32>()?, n.data_typed::<f32>()?);
     let mut out = vec![-1f32; w * h * 3];
     for p in 0..w * h {
-        if n[p] > 0.5 {
+        if n[p] > MEAN_MIN_WEIGHT_PX {
             for c in 0..3 {
                 out[p * 3 + c] = sum[p * 3 + c] / n[p];
             }

@@ -19,14 +19,14 @@
 //! the frame at that moment), so memory is about `samples × width × height × 3` bytes:
 //! 60 samples of 1080p are 370 MB.
 //!
-//! The steps, one module each: [`states`] (the exposure normalised, the stable states
-//! of each pixel), [`colours`] (the local and typical road colours, the traffic
-//! counts), [`restore`] (the second state put back where it is the road, shadows on a
-//! colour, thin bright details), [`waits`] (the stretches of time a value lasted, the
-//! rims of vehicles that came and went), [`recurring`] (the road recurring between the
-//! vehicles of a queue), [`rebuild`] (the second look without the vehicles found);
-//! [`warp`] puts frames on the canvas, [`pixels`] holds the samples' pixel convention
-//! and [`parts`] cuts work over threads.
+//! The steps, one module each: `states` (the exposure normalised, the stable states
+//! of each pixel), `colours` (the local and typical road colours, the traffic
+//! counts), `restore` (the second state put back where it is the road, shadows on a
+//! colour, thin bright details), `waits` (the stretches of time a value lasted, the
+//! rims of vehicles that came and went), `recurring` (the road recurring between the
+//! vehicles of a queue), `rebuild` (the second look without the vehicles found);
+//! `warp` puts frames on the canvas, `pixels` holds the samples' pixel convention
+//! and `parts` cuts work over threads.
 
 mod colours;
 mod parts;
@@ -55,6 +55,40 @@ use recurring::restore_recurring;
 use restore::restore;
 use states::{normalise_gains, open_mask, stable_states};
 use urbanflow::geometry::Homography;
+
+/// The frame rate taken when the video gives none (or one that is not a positive
+/// number), frames per s: the usual rate of drone footage.
+const FALLBACK_FPS: f64 = 30.0;
+
+/// The fewest samples a background is built from, however short the recording or
+/// large its frames: one stable run.
+const FEWEST_SAMPLES: usize = states::RUN_SAMPLES;
+
+/// The step between the pixels of the reference frame (in reading order) on which each
+/// sample's exposure is measured, px: one pixel in 37, about 56,000 of a 1080p frame,
+/// far more than a median of ratios needs (`states::RATIO_MIN_PX`).
+const GAIN_GRID_STEP_PX: usize = 37;
+
+/// A pixel is where traffic drove when it differed from the background in at least
+/// this many samples (trees, roofs, kerbs and grass around a lane never do; one sample
+/// that differs can be noise).
+const DRIVEN_MIN_SAMPLES: u16 = 2;
+
+/// The typical road colour of a cell needs this many driven, unambiguous pixels of its
+/// 256 (`colours::CELL_PX` squared): a sixteenth of the cell.
+const TYPICAL_MIN_PX: usize = 16;
+
+/// Where no traffic drove near, the typical colour of a cell from its unambiguous
+/// pixels needs this many of them: a quarter of the cell.
+const TYPICAL_FALLBACK_MIN_PX: usize = 64;
+
+/// The colour seen most often in a cell needs this many sample pixels (a pixel in one
+/// sample) of the most common brightness, over the cell's driven pixels.
+const MODE_MIN_SAMPLE_PX: usize = 16;
+
+/// A sample's pixels count from this far inside its frame's border, px: the warp's
+/// bilinear interpolation blends the pixels at the border with the black outside.
+const SAMPLE_INSET_PX: i32 = 2;
 
 /// Tuning of the background model.
 #[derive(Debug, Clone, PartialEq)]
@@ -202,11 +236,11 @@ impl BackgroundBuilder {
         let fps = if fps.is_finite() && fps > 0.0 {
             fps
         } else {
-            30.0
+            FALLBACK_FPS
         };
         let spaced = (n_frames as f64 / (fps * cfg.min_interval_s)).floor() as usize;
         let fit = cfg.max_sample_bytes / (3 * width * height).max(1);
-        cfg.samples.min(spaced).min(fit).max(3)
+        cfg.samples.min(spaced).min(fit).max(FEWEST_SAMPLES)
     }
 
     pub fn len(&self) -> usize {
@@ -303,19 +337,20 @@ fn build_from(
     driven: Option<&[u16]>,
 ) -> opencv::Result<Background> {
     let (w, h) = (canvas.width, canvas.height);
-    normalise_gains(samples, &canvas.reference_grid(37));
+    normalise_gains(samples, &canvas.reference_grid(GAIN_GRID_STEP_PX));
     let (mut image, alt) = stable_states(samples, w * h, cfg);
     let ambiguous = open_mask(&alt, w, h, cfg.ambiguity_open_px)?;
     let local = local_mean(&image, &ambiguous, w, h, cfg.road_window_px)?;
-    // The typical road colour from where traffic drove (pixels that changed in two
-    // samples or more): trees, roofs, kerbs and grass around a lane never change.
+    // The typical road colour from where traffic drove (pixels that changed in
+    // `DRIVEN_MIN_SAMPLES` samples or more): trees, roofs, kerbs and grass around a
+    // lane never change.
     let changed = match driven {
         Some(d) => d.to_vec(),
         None => counts(samples, &image, cfg.differ_levels).0,
     };
     let never_driven: Vec<u8> = changed
         .iter()
-        .map(|&n| if n < 2 { 255 } else { 0 })
+        .map(|&n| if n < DRIVEN_MIN_SAMPLES { 255 } else { 0 })
         .collect();
     drop(changed);
     let not_road: Vec<u8> = ambiguous
@@ -324,11 +359,11 @@ fn build_from(
         .map(|(&a, &n)| a | n)
         .collect();
     let window = cfg.recur.window_px;
-    let mut typical = local_median(&image, &not_road, w, h, window, 16);
+    let mut typical = local_median(&image, &not_road, w, h, window, TYPICAL_MIN_PX);
     drop(not_road);
     // Where no traffic drove near, the unambiguous pixels around.
     if typical.cells.iter().any(Option::is_none) {
-        let all = local_median(&image, &ambiguous, w, h, window, 64);
+        let all = local_median(&image, &ambiguous, w, h, window, TYPICAL_FALLBACK_MIN_PX);
         for (t, a) in typical.cells.iter_mut().zip(all.cells) {
             if t.is_none() {
                 *t = a;
@@ -341,7 +376,7 @@ fn build_from(
     // there (the typical one where too little was driven around to tell). The
     // detector keeps the typical one: its standing vehicles are found where the
     // background is far from it.
-    let mut road_mode = local_road_mode(samples, &never_driven, w, h, window, 16);
+    let mut road_mode = local_road_mode(samples, &never_driven, w, h, window, MODE_MIN_SAMPLE_PX);
     drop(never_driven);
     for (m, t) in road_mode.cells.iter_mut().zip(&typical.cells) {
         if m.is_none() {
@@ -396,7 +431,8 @@ fn canvas_pixels(sample: Sample, canvas: &Canvas) -> opencv::Result<Vec<u8>> {
         Sample::Frame(frame_bgr, ref_from_frame) => {
             let canvas_from_frame = canvas.canvas_from_ref().compose(&ref_from_frame);
             let warped = warp_to_reference(&frame_bgr, &canvas_from_frame, size)?;
-            let valid = frame_footprint(frame_bgr.size()?, &canvas_from_frame, size, 2)?;
+            let valid =
+                frame_footprint(frame_bgr.size()?, &canvas_from_frame, size, SAMPLE_INSET_PX)?;
             drop(frame_bgr);
             let mut buf = warped.data_bytes()?.to_vec();
             let mask = valid.data_bytes()?;

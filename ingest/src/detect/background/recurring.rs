@@ -8,6 +8,18 @@ use super::restore::thin_bright;
 use super::waits::Waits;
 use super::{BackgroundConfig, RecurConfig};
 
+/// The values compared at a pixel, the background's and the road's, each need
+/// `min_samples` samples: a pixel seen in fewer than this many times as many is left.
+const COMPARED_VALUES: usize = 2;
+
+/// The samples of one stretch of a value are at most this many samples apart (one
+/// other sample between them).
+const STRETCH_MAX_STEP_SAMPLES: usize = 2;
+
+/// A value first seen in one of the first samples and last seen in one of the last
+/// ones, this many samples from either end at most, was there all along.
+const ALL_ALONG_EDGE_SAMPLES: usize = 1;
+
 /// Where the background is still far from the typical colour around, looks among all
 /// the samples (not only stable runs) for a recurring value close to it. In a queue that
 /// moves up now and then, the road under it shows only in the gaps that pass by, a
@@ -136,7 +148,7 @@ fn recurring_road(
             .map(|s| [s[p * 3], s[p * 3 + 1], s[p * 3 + 2]])
             .filter(|q| is_valid(q)),
     );
-    if vals.len() < 2 * min_samples {
+    if vals.len() < COMPARED_VALUES * min_samples {
         return None;
     }
     clusters.clear();
@@ -169,12 +181,12 @@ fn recurring_road(
     // The background's own cluster: the one nearest its value.
     let own = (0..clusters.len())
         .min_by(|&a, &b| dist(&centre(a), &bg).total_cmp(&dist(&centre(b), &bg)))?;
-    // Its longest stretch: members at most one sample apart.
+    // Its longest stretch: members at most `STRETCH_MAX_STEP_SAMPLES` apart.
     let n_own = clusters[own].1;
     let (mut best, mut best_start, mut best_span) = (0usize, 0usize, 0usize);
     let (mut run, mut start, mut prev) = (0usize, 0usize, None::<usize>);
     for (j, _) in member.iter().enumerate().filter(|&(_, &m)| m == own) {
-        if prev.is_none_or(|q| j > q + 2) {
+        if prev.is_none_or(|q| j > q + STRETCH_MAX_STEP_SAMPLES) {
             (run, start) = (0, j);
         }
         run += 1;
@@ -187,7 +199,8 @@ fn recurring_road(
     // again after its stretch (a vehicle of its colour driving by, or a marking the
     // shadows of passing vehicles cross), the road must show in one more visit.
     let (_, _, first, last) = clusters[own];
-    let all_along = first <= 1 && last + 2 >= vals.len();
+    let all_along =
+        first <= ALL_ALONG_EDGE_SAMPLES && last + ALL_ALONG_EDGE_SAMPLES + 1 >= vals.len();
     let dense = n_own as f32 >= one_stretch * (last - first + 1) as f32;
     let need_visits = if dense { min_visits } else { min_visits + 1 };
     // A value no sample showed is a blend of several states (the per-channel median

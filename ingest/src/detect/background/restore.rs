@@ -38,7 +38,7 @@ pub(super) fn restore(
     height: usize,
 ) -> opencv::Result<usize> {
     let thin = thin_bright(image, height, cfg.marking_max_px, cfg.differ_levels)?;
-    let margin = cfg.differ_levels as f32 / 2.0;
+    let margin = cfg.differ_levels as f32 / CLOSER_MARGIN_DIVISOR;
     let mut swap = vec![0u8; ambiguous.len()];
     for p in 0..ambiguous.len() {
         if ambiguous[p] == 0 || second[p * 4 + 3] == 0 {
@@ -107,26 +107,45 @@ fn shadow_on_colour(dark: &[u8], bright: &[u8]) -> bool {
         bright.iter().copied().min().unwrap_or(0),
         bright.iter().copied().max().unwrap_or(0),
     );
-    if hi - lo < SHADOW_MIN_CHROMA {
+    if hi - lo < SHADOW_MIN_CHROMA_LEVELS {
         return false;
     }
     let r = lum(dark) / lum(bright).max(1.0);
-    (SHADOW_RATIO.0..=SHADOW_RATIO.1).contains(&r)
+    (SHADOW_MIN_LEFT_SHARE..=SHADOW_MAX_LEFT_SHARE).contains(&r)
         && dark.iter().zip(bright).all(|(&d, &b)| {
             d <= b
-                && (b < SHADOW_MIN_CHANNEL
-                    || (d as f32 / b as f32 - r).abs() <= SHADOW_RATIO_SPREAD)
+                && (b < SHADOW_MIN_CHANNEL_LEVELS
+                    || (d as f32 / b as f32 - r).abs() <= SHADOW_SPREAD_SHARE)
         })
 }
 
-/// What `shadow_on_colour` takes for a coloured marking (channel spread, levels), a
-/// shadow's darkening (the share of the brightness left), how far one channel's share
-/// may stray from the whole colour's, and the channels too dark to measure it on
-/// (levels; they must only not be brighter in the shadow).
-const SHADOW_MIN_CHROMA: u8 = 60;
-const SHADOW_MIN_CHANNEL: u8 = 60;
-const SHADOW_RATIO: (f32, f32) = (0.3, 0.75);
-const SHADOW_RATIO_SPREAD: f32 = 0.12;
+/// What `shadow_on_colour` takes for a coloured marking: its channels spread over this
+/// many levels at least (those of grey asphalt and of a white marking lie within a few
+/// levels of each other, those of a yellow line do not).
+const SHADOW_MIN_CHROMA_LEVELS: u8 = 60;
+
+/// A channel of the bright colour under this many levels is too dark to measure a
+/// shadow's darkening on: it must only not be brighter in the shadow.
+const SHADOW_MIN_CHANNEL_LEVELS: u8 = 60;
+
+/// A shadow leaves at least this share of the colour's brightness (the sum of the
+/// channels)...
+const SHADOW_MIN_LEFT_SHARE: f32 = 0.3;
+
+/// ...and at most this share.
+const SHADOW_MAX_LEFT_SHARE: f32 = 0.75;
+
+/// How far one channel's share left may stray from the whole colour's: a shadow
+/// darkens every channel alike, a vehicle over the marking does not.
+const SHADOW_SPREAD_SHARE: f32 = 0.12;
+
+/// The pieces `thin_bright` keeps are at least this many times as long as its square is
+/// wide: lines (a marking, a long edge), not specks.
+const LINE_MIN_LENGTH_SIDES: f32 = 3.0;
+
+/// The second state is clearly closer to the local road colour than the main one when
+/// it is closer by `differ_levels` divided by this.
+const CLOSER_MARGIN_DIVISOR: f32 = 2.0;
 
 /// 255 where the image is a bright structure narrower than `max_px` (its white top-hat
 /// over a square of that side exceeds `levels`): a lane marking. A vehicle is wider; a
@@ -156,7 +175,8 @@ pub(super) fn thin_bright(
         255.0,
         imgproc::THRESH_BINARY,
     )?;
-    // Lines only: pieces at least three times as long as the square is wide.
+    // Lines only: pieces at least `LINE_MIN_LENGTH_SIDES` times as long as the square
+    // is wide.
     let mut contours = Vector::<Vector<Point>>::new();
     imgproc::find_contours(
         &thin,
@@ -172,7 +192,7 @@ pub(super) fn thin_bright(
             r.size.width.max(r.size.height),
             r.size.width.min(r.size.height),
         );
-        if long >= 3.0 * max_px as f32 && short <= max_px as f32 {
+        if long >= LINE_MIN_LENGTH_SIDES * max_px as f32 && short <= max_px as f32 {
             imgproc::draw_contours(
                 &mut lines,
                 &contours,

@@ -7,6 +7,22 @@ use super::pixels::{differs, is_valid, lum};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+/// A stable run is this many consecutive samples that agree: with `min_interval_s`
+/// between samples, a standstill that a vehicle driving by never shows.
+pub(super) const RUN_SAMPLES: usize = 3;
+
+/// Grid pixels whose median brightness (the sum of the channels) is this or less give
+/// no exposure ratio, levels: in the dark, a level of noise is a large ratio.
+const GAIN_MIN_LUM_LEVELS: f32 = 40.0;
+
+/// A sample's gain this close to 1 is left alone (a share of the brightness: under a
+/// level at 200).
+const GAIN_TOLERANCE_SHARE: f32 = 0.005;
+
+/// A median of exposure ratios needs at least this many of them, px (one per grid
+/// pixel that shows the frame and is bright enough).
+const RATIO_MIN_PX: usize = 50;
+
 /// Scales each sample so that its typical ratio to the samples' median is 1 (the
 /// drone's exposure drifts), from a sparse grid of pixels (canvas indices).
 pub(super) fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
@@ -40,14 +56,14 @@ pub(super) fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
             .zip(&reference)
             .filter_map(|(&p, &r)| {
                 let a = &s[p * 3..p * 3 + 3];
-                (is_valid(a) && r > 40.0).then(|| lum(a) / r)
+                (is_valid(a) && r > GAIN_MIN_LUM_LEVELS).then(|| lum(a) / r)
             })
             .filter(|r| *r > 0.0)
             .collect();
         let Some(gain) = median_ratio(&mut ratios) else {
             return;
         };
-        if (gain - 1.0).abs() < 0.005 {
+        if (gain - 1.0).abs() < GAIN_TOLERANCE_SHARE {
             return;
         }
         let lut: Vec<u8> = (0..256)
@@ -71,14 +87,14 @@ pub(super) fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
 
 /// The median of exposure ratios taken on a sparse grid; `None` with too few of them.
 pub(in crate::detect) fn median_ratio(ratios: &mut [f32]) -> Option<f32> {
-    if ratios.len() < 50 {
+    if ratios.len() < RATIO_MIN_PX {
         return None;
     }
     let m = ratios.len() / 2;
     Some(*ratios.select_nth_unstable_by(m, f32::total_cmp).1)
 }
 
-/// Per pixel, its stable states: means of runs of three consecutive samples that agree
+/// Per pixel, its stable states: means of runs of `RUN_SAMPLES` consecutive samples that agree
 /// (a vehicle driving by never makes one; the road does, and so does a vehicle waiting).
 /// The main state is the median of the stable runs that agree with their median (the
 /// plain median where no run is stable); a second state is the median of the other
@@ -133,20 +149,10 @@ pub(super) fn stable_states(
                 continue;
             }
             runs.clear();
-            for t in vals.windows(3) {
-                let ok = (0..3).all(|c| {
-                    let (lo, hi) = (
-                        t[0][c].min(t[1][c]).min(t[2][c]),
-                        t[0][c].max(t[1][c]).max(t[2][c]),
-                    );
-                    hi - lo <= stable
-                });
-                if ok {
-                    runs.push([0, 1, 2].map(|c| {
-                        ((t[0][c] as u16 + t[1][c] as u16 + t[2][c] as u16 + 1) / 3) as u8
-                    }));
-                }
-            }
+            runs.extend(
+                vals.windows(RUN_SAMPLES)
+                    .filter_map(|t| stable_run(t, stable)),
+            );
             let source: &[[u8; 3]] = if runs.is_empty() { &vals } else { &runs };
             let m = channel_median(source, &mut chan);
             out.copy_from_slice(&m);
@@ -175,6 +181,21 @@ pub(super) fn stable_states(
     (main, second)
 }
 
+/// The mean of the samples `run` (rounded) when no channel spans more than `stable`
+/// levels in it.
+fn stable_run(run: &[[u8; 3]], stable: u8) -> Option<[u8; 3]> {
+    let agree = (0..3).all(|c| {
+        let lo = run.iter().map(|v| v[c]).fold(u8::MAX, u8::min);
+        let hi = run.iter().map(|v| v[c]).fold(u8::MIN, u8::max);
+        hi - lo <= stable
+    });
+    let n = run.len() as u16;
+    agree.then(|| {
+        [0, 1, 2].map(|c| ((run.iter().map(|v| v[c] as u16).sum::<u16>() + n / 2) / n) as u8)
+    })
+}
+
+/// The median of each channel of `values` (the upper one of an even count).
 pub(super) fn channel_median(values: &[[u8; 3]], scratch: &mut Vec<u8>) -> [u8; 3] {
     [0, 1, 2].map(|c| {
         scratch.clear();

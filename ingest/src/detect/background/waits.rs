@@ -8,6 +8,14 @@ use super::pixels::{differs, is_valid, max_channel_gap, shows};
 /// How far around a pixel put back `restore` looks for the rim of its vehicle, px.
 const RIM_PX: usize = 6;
 
+/// Two stretches of time are one vehicle's wait when their first samples and their
+/// last ones are each at most this many samples apart (give or take a sample).
+const STRETCH_SLACK_SAMPLES: usize = 1;
+
+/// The samples of one wait (`waiting_stretch`) are at most this many samples apart
+/// (what the samples between show is neither of the two states).
+const WAIT_MAX_STEP_SAMPLES: usize = 3;
+
 /// Pixels a repair replaced (ascending), each with the stretch of samples (first, last)
 /// in which the value it replaced lasted (none when that was not one wait), looked up
 /// around a pixel by binary search: a detail beside them goes with them when its value
@@ -76,14 +84,17 @@ impl Waits {
     }
 
     /// Whether one of these within `RIM_PX` of `p` waited in `(first, last)`, give or
-    /// take a sample.
+    /// take `STRETCH_SLACK_SAMPLES`.
     pub(super) fn one_near(&self, p: usize, (first, last): (usize, usize)) -> bool {
         self.window(p).any(|q| {
             self.pixels
                 .binary_search(&q)
                 .ok()
                 .and_then(|i| self.stretches[i])
-                .is_some_and(|(f, l)| f.abs_diff(first) <= 1 && l.abs_diff(last) <= 1)
+                .is_some_and(|(f, l)| {
+                    f.abs_diff(first) <= STRETCH_SLACK_SAMPLES
+                        && l.abs_diff(last) <= STRETCH_SLACK_SAMPLES
+                })
         })
     }
 }
@@ -131,7 +142,7 @@ pub(super) fn rim_came_and_went(
 }
 
 /// The longest stretch of samples in which pixel `p` shows `inner` (within
-/// `differ_levels`), its samples at most three apart and no `outer` between them, when
+/// `differ_levels`), its samples at most `WAIT_MAX_STEP_SAMPLES` apart and no `outer` between them, when
 /// it is one vehicle's wait: at least `one_stretch` of the samples showing `inner`, and
 /// at least `MIN_WAIT_SHARE` of all samples, as a waiting vehicle must be to be in the
 /// median. Its first and last sample.
@@ -156,7 +167,7 @@ pub(super) fn waiting_stretch(
             prev = None;
         } else if !differs(px, inner, levels) {
             n_inner += 1;
-            if prev.is_none_or(|q| j > q + 3) {
+            if prev.is_none_or(|q| j > q + WAIT_MAX_STEP_SAMPLES) {
                 (start, n) = (j, 0);
             }
             n += 1;

@@ -7,6 +7,14 @@ use opencv::imgproc;
 use opencv::prelude::*;
 use urbanflow::geometry::{Homography, Vec2};
 
+/// Pixel centres are at whole coordinates: a frame's outer corners lie this far beyond
+/// its corner pixels' centres, px.
+const HALF_PIXEL_PX: f64 = 0.5;
+
+/// The box interpolated around a frame's footprint reaches this far beyond its corners,
+/// px: bilinear interpolation reads a pixel beyond the footprint's edge.
+const FOOTPRINT_MARGIN_PX: f64 = 2.0;
+
 /// `frame` warped into the reference frame (outside = black). Only the box around the
 /// frame's footprint is interpolated (a canvas is larger than any one frame); the rest
 /// is black as it would be.
@@ -44,14 +52,18 @@ pub fn warp_into(
     let (fw, fh) = (frame.cols() as f64, frame.rows() as f64);
     let corners: Option<Vec<Vec2>> = [(0.0, 0.0), (fw, 0.0), (fw, fh), (0.0, fh)]
         .iter()
-        .map(|&(x, y)| ref_from_frame.apply(Vec2::new(x - 0.5, y - 0.5)))
+        .map(|&(x, y)| ref_from_frame.apply(Vec2::new(x - HALF_PIXEL_PX, y - HALF_PIXEL_PX)))
         .collect();
     let whole = core::Rect::new(0, 0, size.width, size.height);
     // Interpolation reaches a pixel beyond the footprint's edge.
     let footprint = match corners {
         Some(c) => {
-            let lo = |f: fn(&Vec2) -> f64| c.iter().map(f).fold(f64::MAX, f64::min).floor() - 2.0;
-            let hi = |f: fn(&Vec2) -> f64| c.iter().map(f).fold(f64::MIN, f64::max).ceil() + 2.0;
+            let lo = |f: fn(&Vec2) -> f64| {
+                c.iter().map(f).fold(f64::MAX, f64::min).floor() - FOOTPRINT_MARGIN_PX
+            };
+            let hi = |f: fn(&Vec2) -> f64| {
+                c.iter().map(f).fold(f64::MIN, f64::max).ceil() + FOOTPRINT_MARGIN_PX
+            };
             let clamp = |v: f64, max: i32| v.clamp(0.0, max as f64) as i32;
             let (x0, y0) = (
                 clamp(lo(|p| p.x), size.width),
