@@ -3,7 +3,7 @@
 //! per pixel the samples that differ from the background.
 
 use super::parts::in_two_halves;
-use super::pixels::{differs, is_valid, lum};
+use super::pixels::{data_level, differs, has_data, lum, no_data, pixel};
 use super::states::channel_median;
 use opencv::core::{self, Mat, Point, Size};
 use opencv::imgproc;
@@ -62,9 +62,10 @@ pub(super) fn local_median(
                 for y in cy * CELL_PX..((cy + 1) * CELL_PX).min(h) {
                     for x in cx * CELL_PX..((cx + 1) * CELL_PX).min(w) {
                         let p = y * w + x;
-                        let px = &image[p * 3..p * 3 + 3];
-                        if excluded[p] == 0 && is_valid(px) {
-                            vals.push([px[0], px[1], px[2]]);
+                        if excluded[p] == 0
+                            && let Some(px) = pixel(image, p)
+                        {
+                            vals.push(px);
                         }
                     }
                 }
@@ -116,11 +117,8 @@ pub(super) fn local_road_mode(
                 };
                 hist.fill(0);
                 for p in pixels() {
-                    for s in samples {
-                        let px = &s[p * 3..p * 3 + 3];
-                        if is_valid(px) {
-                            hist[lum(px) as usize / MODE_BIN_LEVELS] += 1;
-                        }
+                    for px in samples.iter().filter_map(|s| pixel(s, p)) {
+                        hist[lum(&px) as usize / MODE_BIN_LEVELS] += 1;
                     }
                 }
                 // The peak of the histogram summed over neighbouring bins.
@@ -130,12 +128,9 @@ pub(super) fn local_road_mode(
                     .unwrap_or(reach);
                 vals.clear();
                 for p in pixels() {
-                    for s in samples {
-                        let px = &s[p * 3..p * 3 + 3];
-                        if is_valid(px)
-                            && (lum(px) as usize / MODE_BIN_LEVELS).abs_diff(peak) <= reach
-                        {
-                            vals.push([px[0], px[1], px[2]]);
+                    for px in samples.iter().filter_map(|s| pixel(s, p)) {
+                        if (lum(&px) as usize / MODE_BIN_LEVELS).abs_diff(peak) <= reach {
+                            vals.push(px);
                         }
                     }
                 }
@@ -176,13 +171,13 @@ impl CellColours {
         }
     }
 
-    /// Per pixel (BGR), 0 where unknown.
+    /// Per pixel (BGR), `NO_DATA` where unknown.
     pub(super) fn to_pixels(&self, h: usize) -> Vec<u8> {
-        let mut out = vec![0u8; self.w * h * 3];
+        let mut out = no_data(self.w * h);
         for (p, px) in out.chunks_exact_mut(3).enumerate() {
             if let Some(c) = self.at(p) {
                 for i in 0..3 {
-                    px[i] = c[i].round().clamp(1.0, 255.0) as u8;
+                    px[i] = data_level(c[i]);
                 }
             }
         }
@@ -232,20 +227,50 @@ fn spread_cells(
     }
 }
 
+/// A colour per pixel (BGR, levels) where one is known: the local means. Kept flat, with
+/// `UNKNOWN_MEAN` in every channel where none is known (an `Option` per pixel would take
+/// a third more of what is 100 MB on a 4K canvas).
+pub(super) struct LocalMeans(Vec<f32>);
+
+/// What `LocalMeans` holds where no colour is known: no mean of levels is negative.
+const UNKNOWN_MEAN: f32 = -1.0;
+
+impl LocalMeans {
+    /// The colour at pixel `p` (`y × w + x`), `None` where unknown.
+    pub(super) fn at(&self, p: usize) -> Option<&[f32]> {
+        let c = &self.0[p * 3..p * 3 + 3];
+        (c[0] >= 0.0).then_some(c)
+    }
+
+    /// Per pixel (BGR), `NO_DATA` where unknown.
+    pub(super) fn to_pixels(&self) -> Vec<u8> {
+        let mut out = no_data(self.0.len() / 3);
+        for (p, px) in out.chunks_exact_mut(3).enumerate() {
+            if let Some(c) = self.at(p) {
+                for (v, &m) in px.iter_mut().zip(c) {
+                    *v = data_level(m);
+                }
+            }
+        }
+        out
+    }
+}
+
 /// The mean colour of the pixels without a second value in a `window` square around each
-/// pixel (normalised box filter); -1 where there is none.
+/// pixel (normalised box filter), where there is one.
 pub(super) fn local_mean(
     image: &[u8],
     has_alt: &[u8],
     w: usize,
     h: usize,
     window: i32,
-) -> opencv::Result<Vec<f32>> {
+) -> opencv::Result<LocalMeans> {
     let mut weighted = vec![0f32; w * h * 3];
     let mut weight = vec![0f32; w * h];
     for p in 0..w * h {
-        let px = &image[p * 3..p * 3 + 3];
-        if has_alt[p] == 0 && is_valid(px) {
+        if has_alt[p] == 0
+            && let Some(px) = pixel(image, p)
+        {
             weight[p] = 1.0;
             for c in 0..3 {
                 weighted[p * 3 + c] = px[c] as f32;
@@ -273,7 +298,7 @@ pub(super) fn local_mean(
     drop(weight);
     let (sum, n) = (sum.reshape(1, 1)?, n.reshape(1, 1)?);
     let (sum, n) = (sum.data_typed::<f32>()?, n.data_typed::<f32>()?);
-    let mut out = vec![-1f32; w * h * 3];
+    let mut out = vec![UNKNOWN_MEAN; w * h * 3];
     for p in 0..w * h {
         if n[p] > MEAN_MIN_WEIGHT_PX {
             for c in 0..3 {
@@ -281,10 +306,10 @@ pub(super) fn local_mean(
             }
         }
     }
-    Ok(out)
+    Ok(LocalMeans(out))
 }
 
-/// Per pixel: samples differing from the background, and valid samples.
+/// Per pixel: the samples differing from the background, and those holding data.
 pub(super) fn counts(samples: &[Vec<u8>], image: &[u8], levels: u8) -> (Vec<u16>, Vec<u16>) {
     let n_px = image.len() / 3;
     let (mut fg, mut valid) = (vec![0u16; n_px], vec![0u16; n_px]);
@@ -295,7 +320,7 @@ pub(super) fn counts(samples: &[Vec<u8>], image: &[u8], levels: u8) -> (Vec<u16>
         for s in samples {
             let s = &s[p0 * 3..(p0 + fg.len()) * 3];
             for (i, (q, b)) in s.chunks_exact(3).zip(image.chunks_exact(3)).enumerate() {
-                if is_valid(q) {
+                if has_data(q) {
                     valid[i] += 1;
                     if differs(q, b, levels) {
                         fg[i] += 1;

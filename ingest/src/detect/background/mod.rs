@@ -15,7 +15,7 @@
 //! it where that came and went in the same stretch of time.
 //!
 //! Samples are kept as the frames were decoded until the canvas is known (the end of
-//! the stabilization pass), then warped onto it one by one (BGR, `(0, 0, 0)` = outside
+//! the stabilization pass), then warped onto it one by one (BGR, `pixels::NO_DATA` outside
 //! the frame at that moment), so memory is about `samples × width × height × 3` bytes:
 //! 60 samples of 1080p are 370 MB.
 //!
@@ -51,6 +51,7 @@ use super::canvas::Canvas;
 use colours::{counts, local_mean, local_median, local_road_mode};
 use opencv::core::{Mat, Size};
 use opencv::prelude::*;
+use pixels::{as_data, clear, no_data};
 use recurring::restore_recurring;
 use restore::restore;
 use states::{normalise_gains, open_mask, stable_states};
@@ -183,7 +184,7 @@ pub struct BackgroundBuilder {
 enum Sample {
     /// A frame (BGR, its own pixels) and where it lies in the reference frame.
     Frame(Mat, Homography),
-    /// Reference-frame pixels (BGR, `(0, 0, 0)` = no data).
+    /// Reference-frame pixels (BGR, `NO_DATA` where there is none).
     Reference(Vec<u8>),
 }
 
@@ -395,19 +396,7 @@ fn build_from(
     // The road colour the detector sees ghosts by, from the repaired background.
     let local = local_mean(&image, &ambiguous, w, h, cfg.road_window_px)?;
     drop(ambiguous);
-    let road_colour: Vec<u8> = local
-        .chunks_exact(3)
-        .flat_map(|r| {
-            let known = r[0] >= 0.0;
-            r.iter().map(move |&v| {
-                if known {
-                    v.round().clamp(1.0, 255.0) as u8
-                } else {
-                    0
-                }
-            })
-        })
-        .collect();
+    let road_colour = local.to_pixels();
     drop(local);
     let (foreground_counts, valid_counts) = counts(samples, &image, cfg.differ_levels);
     Ok(Background {
@@ -424,7 +413,7 @@ fn build_from(
     })
 }
 
-/// A sample's pixels on the canvas (BGR, `(0, 0, 0)` = no data).
+/// A sample's pixels on the canvas (BGR, `NO_DATA` outside its frame).
 fn canvas_pixels(sample: Sample, canvas: &Canvas) -> opencv::Result<Vec<u8>> {
     let size = Size::new(canvas.width as i32, canvas.height as i32);
     match sample {
@@ -438,9 +427,9 @@ fn canvas_pixels(sample: Sample, canvas: &Canvas) -> opencv::Result<Vec<u8>> {
             let mask = valid.data_bytes()?;
             for (px, &m) in buf.chunks_exact_mut(3).zip(mask) {
                 if m == 0 {
-                    px.fill(0);
-                } else if px == [0, 0, 0] {
-                    px[0] = 1; // a real black pixel is not "outside"
+                    clear(px);
+                } else {
+                    as_data(px); // a real black pixel is not "outside"
                 }
             }
             Ok(buf)
@@ -449,7 +438,7 @@ fn canvas_pixels(sample: Sample, canvas: &Canvas) -> opencv::Result<Vec<u8>> {
             if canvas.width == canvas.ref_width && canvas.height == canvas.ref_height {
                 return Ok(bgr);
             }
-            let mut buf = vec![0u8; canvas.width * canvas.height * 3];
+            let mut buf = no_data(canvas.width * canvas.height);
             canvas.paste_reference(&mut buf, &bgr, 3);
             Ok(buf)
         }
@@ -490,7 +479,7 @@ impl Background {
 
 #[cfg(test)]
 mod tests {
-    use super::pixels::differs;
+    use super::pixels::{NO_DATA, differs};
     use super::*;
     use crate::detect::background::test_scenes::*;
     use urbanflow::rng::SimRng;
@@ -569,7 +558,7 @@ mod tests {
             }
             // Part of the frame is outside in some samples.
             if k % 3 == 0 {
-                paint(&mut f, 50, 0, W, H, [0, 0, 0]);
+                paint(&mut f, 50, 0, W, H, NO_DATA);
             }
             b.add_reference_pixels(noisy(&f, &mut rng, 1.0));
         }

@@ -1,6 +1,7 @@
 //! The second look: a background's samples kept on its canvas, and the background built
 //! again from them with the vehicles the tracks found left out.
 
+use super::pixels::{clear, has_data};
 use super::{Background, BackgroundConfig, build_from};
 use crate::detect::canvas::Canvas;
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
@@ -76,7 +77,7 @@ impl KeptSamples {
             }
             for (px, &m) in pixels.chunks_exact_mut(3).zip(mask.data_bytes()?) {
                 if m != 0 {
-                    px.fill(0);
+                    clear(px);
                 }
             }
         }
@@ -87,7 +88,7 @@ impl KeptSamples {
             Some(&first.foreground_counts),
         )?;
         let road = |px: &[u8], t: &[u8]| {
-            t != [0, 0, 0]
+            has_data(t)
                 && px
                     .iter()
                     .zip(t)

@@ -3,9 +3,9 @@
 //! one seen in one stretch of time.
 
 use super::colours::CellColours;
-use super::pixels::{is_valid, max_channel_gap};
+use super::pixels::{data_level, max_channel_gap, pixel};
 use super::restore::thin_bright;
-use super::waits::Waits;
+use super::waits::{Replaced, Stretch, Waits};
 use super::{BackgroundConfig, RecurConfig};
 
 /// The values compared at a pixel, the background's and the road's, each need
@@ -53,8 +53,7 @@ pub(super) fn restore_recurring(
     // Both halves of the image in parallel, each thread with its own slice.
     let half = (image.len() / 3).div_ceil(2);
     let (a, b) = image.split_at_mut(half * 3);
-    // (pixel, the stretch of the valid samples its value lasted)
-    let regions_in = |p0: usize, part: &mut [u8]| -> Vec<(usize, Option<(usize, usize)>)> {
+    let regions_in = |p0: usize, part: &mut [u8]| -> Vec<Replaced> {
         let mut scratch = RecurScratch::default();
         let mut replaced = Vec::new();
         for i in 0..part.len() / 3 {
@@ -65,7 +64,10 @@ pub(super) fn restore_recurring(
             let bg = [part[i * 3], part[i * 3 + 1], part[i * 3 + 2]];
             if let Some((c, stretch)) = recurring_road(p, bg, samples, typical, cfg, &mut scratch) {
                 part[i * 3..i * 3 + 3].copy_from_slice(&c);
-                replaced.push((p, Some(stretch)));
+                replaced.push(Replaced {
+                    pixel: p,
+                    stretch: Some(stretch),
+                });
             }
         }
         replaced
@@ -77,13 +79,7 @@ pub(super) fn restore_recurring(
         all.extend(second);
         all
     });
-    let (pixels, stretches) = replaced.into_iter().unzip();
-    let regions = Waits {
-        pixels,
-        stretches,
-        width,
-        height,
-    };
+    let regions = Waits::new(replaced, width, height);
     let mut scratch = RecurScratch::default();
     let details: Vec<(usize, [u8; 3])> = (0..thin.len())
         .filter(|&p| thin[p] != 0)
@@ -99,18 +95,123 @@ pub(super) fn restore_recurring(
     Ok(regions.pixels.len() + details.len())
 }
 
+/// Values of a pixel's samples within `stable_levels` of each other (any channel, of
+/// the mean so far): one of the states the pixel showed.
+#[derive(Debug, Clone, Copy)]
+struct Cluster {
+    /// The sum of its values, BGR.
+    sum: [u32; 3],
+    /// How many values it holds.
+    n: usize,
+    /// The first and the last of its values (indices among the pixel's valid samples).
+    first: usize,
+    last: usize,
+}
+
+impl Cluster {
+    fn new(v: &[u8; 3], j: usize) -> Cluster {
+        Cluster {
+            sum: [v[0] as u32, v[1] as u32, v[2] as u32],
+            n: 1,
+            first: j,
+            last: j,
+        }
+    }
+
+    /// Whether `v` is within `tol` levels (every channel) of the mean so far (in whole
+    /// levels).
+    fn holds(&self, v: &[u8; 3], tol: i32) -> bool {
+        (0..3).all(|c| ((self.sum[c] / self.n as u32) as i32 - v[c] as i32).abs() <= tol)
+    }
+
+    /// Adds `v`, the value of valid sample `j` (after all it holds).
+    fn add(&mut self, v: &[u8; 3], j: usize) {
+        for (sum, &x) in self.sum.iter_mut().zip(v) {
+            *sum += x as u32;
+        }
+        self.n += 1;
+        self.last = j;
+    }
+
+    /// The mean of its values, BGR.
+    fn centre(&self) -> [f32; 3] {
+        [0, 1, 2].map(|c| self.sum[c] as f32 / self.n as f32)
+    }
+}
+
 /// What `recurring_road` reuses from one pixel to the next.
 #[derive(Default)]
 struct RecurScratch {
+    /// The pixel's valid samples.
     vals: Vec<[u8; 3]>,
-    /// (sum of BGR, count, first index, last index), centre = sum / count.
-    clusters: Vec<([u32; 3], usize, usize, usize)>,
+    clusters: Vec<Cluster>,
+    /// The cluster of each of `vals`.
     member: Vec<usize>,
 }
 
+/// Puts each of `vals` in the first of `clusters` that holds it (within `tol`), or in a
+/// new one; `member` gets the cluster of each.
+fn cluster(vals: &[[u8; 3]], tol: i32, clusters: &mut Vec<Cluster>, member: &mut Vec<usize>) {
+    clusters.clear();
+    member.clear();
+    for (j, v) in vals.iter().enumerate() {
+        let k = match clusters.iter().position(|cl| cl.holds(v, tol)) {
+            Some(k) => {
+                clusters[k].add(v, j);
+                k
+            }
+            None => {
+                clusters.push(Cluster::new(v, j));
+                clusters.len() - 1
+            }
+        };
+        member.push(k);
+    }
+}
+
+/// The longest stretch of cluster `k`'s members (`member`: the cluster of each valid
+/// sample), members at most `STRETCH_MAX_STEP_SAMPLES` apart: how many members it holds,
+/// and its first and last sample.
+fn longest_stretch(member: &[usize], k: usize) -> (usize, Stretch) {
+    let (mut best, mut best_start, mut best_span) = (0usize, 0usize, 0usize);
+    let (mut run, mut start, mut prev) = (0usize, 0usize, None::<usize>);
+    for (j, _) in member.iter().enumerate().filter(|&(_, &m)| m == k) {
+        if prev.is_none_or(|q| j > q + STRETCH_MAX_STEP_SAMPLES) {
+            (run, start) = (0, j);
+        }
+        run += 1;
+        prev = Some(j);
+        if run > best {
+            (best, best_start, best_span) = (run, start, j - start + 1);
+        }
+    }
+    // (`k` has a member: the span is one at least.)
+    let stretch = Stretch {
+        first: best_start,
+        last: best_start + best_span - 1,
+    };
+    (best, stretch)
+}
+
+/// The visits of cluster `k` (`member`: the cluster of each valid sample): stretches of
+/// its members with other values between.
+fn visits(member: &[usize], k: usize) -> usize {
+    let mut n = 0;
+    let mut prev: Option<usize> = None;
+    for (i, &m) in member.iter().enumerate() {
+        if m == k {
+            if prev.is_none_or(|q| i > q + 1) {
+                n += 1;
+            }
+            prev = Some(i);
+        }
+    }
+    n
+}
+
 /// `restore_recurring`'s test at pixel `p` of background value `bg`: the recurring
-/// value that replaces it, and the stretch of the valid samples (first, last) in which
-/// `bg`'s value lasted.
+/// value that replaces it, and the stretch of the valid samples in which `bg`'s value
+/// lasted.
 fn recurring_road(
     p: usize,
     bg: [u8; 3],
@@ -118,7 +219,7 @@ fn recurring_road(
     typical: &CellColours,
     cfg: &BackgroundConfig,
     scratch: &mut RecurScratch,
-) -> Option<([u8; 3], (usize, usize))> {
+) -> Option<([u8; 3], Stretch)> {
     let RecurConfig {
         min_samples,
         min_visits,
@@ -142,63 +243,21 @@ fn recurring_road(
         return None;
     }
     vals.clear();
-    vals.extend(
-        samples
-            .iter()
-            .map(|s| [s[p * 3], s[p * 3 + 1], s[p * 3 + 2]])
-            .filter(|q| is_valid(q)),
-    );
+    vals.extend(samples.iter().filter_map(|s| pixel(s, p)));
     if vals.len() < COMPARED_VALUES * min_samples {
         return None;
     }
-    clusters.clear();
-    member.clear();
-    for (j, v) in vals.iter().enumerate() {
-        let near = clusters.iter().position(|(sum, n, _, _)| {
-            (0..3).all(|c| ((sum[c] / *n as u32) as i32 - v[c] as i32).abs() <= tol)
-        });
-        let k = match near {
-            Some(k) => {
-                let cl = &mut clusters[k];
-                for (sum, &x) in cl.0.iter_mut().zip(v) {
-                    *sum += x as u32;
-                }
-                cl.1 += 1;
-                cl.3 = j;
-                k
-            }
-            None => {
-                clusters.push(([v[0] as u32, v[1] as u32, v[2] as u32], 1, j, j));
-                clusters.len() - 1
-            }
-        };
-        member.push(k);
-    }
-    let centre = |k: usize| -> [f32; 3] {
-        let (sum, n, _, _) = clusters[k];
-        [0, 1, 2].map(|c| sum[c] as f32 / n as f32)
-    };
+    cluster(vals, tol, clusters, member);
+    let centre = |k: usize| clusters[k].centre();
     // The background's own cluster: the one nearest its value.
     let own = (0..clusters.len())
         .min_by(|&a, &b| dist(&centre(a), &bg).total_cmp(&dist(&centre(b), &bg)))?;
-    // Its longest stretch: members at most `STRETCH_MAX_STEP_SAMPLES` apart.
-    let n_own = clusters[own].1;
-    let (mut best, mut best_start, mut best_span) = (0usize, 0usize, 0usize);
-    let (mut run, mut start, mut prev) = (0usize, 0usize, None::<usize>);
-    for (j, _) in member.iter().enumerate().filter(|&(_, &m)| m == own) {
-        if prev.is_none_or(|q| j > q + STRETCH_MAX_STEP_SAMPLES) {
-            (run, start) = (0, j);
-        }
-        run += 1;
-        prev = Some(j);
-        if run > best {
-            (best, best_start, best_span) = (run, start, j - start + 1);
-        }
-    }
+    let n_own = clusters[own].n;
+    let (best, stretch) = longest_stretch(member, own);
     // Seen from the first samples to the last ones, it was there all along. Seen
     // again after its stretch (a vehicle of its colour driving by, or a marking the
     // shadows of passing vehicles cross), the road must show in one more visit.
-    let (_, _, first, last) = clusters[own];
+    let Cluster { first, last, .. } = clusters[own];
     let all_along =
         first <= ALL_ALONG_EDGE_SAMPLES && last + ALL_ALONG_EDGE_SAMPLES + 1 >= vals.len();
     let dense = n_own as f32 >= one_stretch * (last - first + 1) as f32;
@@ -210,41 +269,22 @@ fn recurring_road(
     if !blend
         && (all_along
             || (best as f32) < one_stretch * n_own as f32
-            || best_span as f32 > max_stretch * vals.len() as f32)
+            || stretch.span() as f32 > max_stretch * vals.len() as f32)
     {
         return None; // not one stretch of time: what the scene shows between vehicles
     }
     let need_visits = if blend { min_visits } else { need_visits };
-    // Visits of each cluster: stretches of its members with other values between.
-    let visits = |k: usize| -> usize {
-        let mut n = 0;
-        let mut prev: Option<usize> = None;
-        for (i, &m) in member.iter().enumerate() {
-            if m == k {
-                if prev.is_none_or(|q| i > q + 1) {
-                    n += 1;
-                }
-                prev = Some(i);
-            }
-        }
-        n
-    };
     let road = (0..clusters.len())
         .filter(|&k| {
-            let most_seen = (0..clusters.len()).all(|j| clusters[j].1 <= clusters[k].1);
+            let most_seen = (0..clusters.len()).all(|j| clusters[j].n <= clusters[k].n);
             (if blend { most_seen } else { k != own })
-                && clusters[k].1 >= min_samples
-                && visits(k) >= need_visits
+                && clusters[k].n >= min_samples
+                && visits(member, k) >= need_visits
         })
         .min_by(|&a, &b| dist(&centre(a), r).total_cmp(&dist(&centre(b), r)));
     let c = centre(road?);
     let d = dist(&c, r);
-    (d <= road_levels && d < d_bg - margin).then(|| {
-        (
-            c.map(|v| v.round().clamp(1.0, 255.0) as u8),
-            (best_start, best_start + best_span - 1),
-        )
-    })
+    (d <= road_levels && d < d_bg - margin).then(|| (c.map(data_level), stretch))
 }
 
 #[cfg(test)]

@@ -3,9 +3,9 @@
 //! a vehicle so removed go with it; a marking a vehicle waited on stays.
 
 use super::BackgroundConfig;
-use super::colours::CellColours;
+use super::colours::{CellColours, LocalMeans};
 use super::pixels::{lum, max_channel_gap, shows};
-use super::waits::{Waits, rim_came_and_went, waiting_stretch};
+use super::waits::{Replaced, Waits, rim_came_and_went, second_of, waiting_stretch};
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -29,9 +29,9 @@ use opencv::prelude::*;
 #[allow(clippy::too_many_arguments)]
 pub(super) fn restore(
     image: &mut [u8],
-    second: &[u8],
+    second: &[Option<[u8; 3]>],
     ambiguous: &[u8],
-    local: &[f32],
+    local: &LocalMeans,
     road_mode: &CellColours,
     samples: &[Vec<u8>],
     cfg: &BackgroundConfig,
@@ -41,15 +41,16 @@ pub(super) fn restore(
     let margin = cfg.differ_levels as f32 / CLOSER_MARGIN_DIVISOR;
     let mut swap = vec![0u8; ambiguous.len()];
     for p in 0..ambiguous.len() {
-        if ambiguous[p] == 0 || second[p * 4 + 3] == 0 {
+        if ambiguous[p] == 0 {
             continue;
         }
-        let r = &local[p * 3..p * 3 + 3];
-        if r[0] < 0.0 {
+        let Some(alt) = &second[p] else {
             continue;
-        }
+        };
+        let Some(r) = local.at(p) else {
+            continue;
+        };
         let dist = |v: &[u8]| max_channel_gap(&[v[0] as f32, v[1] as f32, v[2] as f32], r);
-        let alt = &second[p * 4..p * 4 + 3];
         let main = &image[p * 3..p * 3 + 3];
         if ((dist(alt) < dist(main) - margin
             && !(lum(main) > lum(alt) && encloses(samples, p, main, alt, cfg.differ_levels)))
@@ -79,18 +80,21 @@ pub(super) fn restore(
         .filter(|&p| swap[p] != 0 && thin[p] == 0)
         .collect();
     let body = Waits::of(image, second, samples, body, cfg, height);
-    let details: Vec<(usize, Option<(usize, usize)>)> = (0..swap.len())
+    let details: Vec<Replaced> = (0..swap.len())
         .filter(|&p| swap[p] != 0 && thin[p] != 0 && wide[p] != 0)
         .filter_map(|p| {
-            let (alt, main) = (&second[p * 4..p * 4 + 3], &image[p * 3..p * 3 + 3]);
-            let wait = waiting_stretch(samples, p, alt, main, cfg)?;
-            body.one_near(p, wait).then_some((p, Some(wait)))
+            let (alt, main) = (second_of(second, p), &image[p * 3..p * 3 + 3]);
+            let wait = waiting_stretch(samples, p, &alt, main, cfg)?;
+            body.one_near(p, wait).then_some(Replaced {
+                pixel: p,
+                stretch: Some(wait),
+            })
         })
         .collect();
     let put_back = body.with(details);
     let rim = rim_came_and_went(image, second, road_mode, samples, &put_back, cfg, height);
     for &p in put_back.pixels.iter().chain(&rim) {
-        image[p * 3..p * 3 + 3].copy_from_slice(&second[p * 4..p * 4 + 3]);
+        image[p * 3..p * 3 + 3].copy_from_slice(&second_of(second, p));
     }
     Ok(put_back.pixels.len() + rim.len())
 }

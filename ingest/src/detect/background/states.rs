@@ -3,7 +3,7 @@
 
 use super::BackgroundConfig;
 use super::parts::in_two_halves;
-use super::pixels::{differs, is_valid, lum};
+use super::pixels::{as_data, data_level, differs, has_data, lum, no_data, pixel};
 use opencv::imgproc;
 use opencv::prelude::*;
 
@@ -34,13 +34,7 @@ pub(super) fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
                 .iter()
                 .map(|&p| {
                     column.clear();
-                    column.extend(
-                        samples
-                            .iter()
-                            .map(|s| &s[p * 3..p * 3 + 3])
-                            .filter(|q| is_valid(q))
-                            .map(lum),
-                    );
+                    column.extend(samples.iter().filter_map(|s| pixel(s, p)).map(|q| lum(&q)));
                     if column.is_empty() {
                         return 0.0;
                     }
@@ -55,8 +49,8 @@ pub(super) fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
             .iter()
             .zip(&reference)
             .filter_map(|(&p, &r)| {
-                let a = &s[p * 3..p * 3 + 3];
-                (is_valid(a) && r > GAIN_MIN_LUM_LEVELS).then(|| lum(a) / r)
+                let a = pixel(s, p)?;
+                (r > GAIN_MIN_LUM_LEVELS).then(|| lum(&a) / r)
             })
             .filter(|r| *r > 0.0)
             .collect();
@@ -66,11 +60,9 @@ pub(super) fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
         if (gain - 1.0).abs() < GAIN_TOLERANCE_SHARE {
             return;
         }
-        let lut: Vec<u8> = (0..256)
-            .map(|v| ((v as f32 / gain).round().clamp(1.0, 255.0)) as u8)
-            .collect();
+        let lut: Vec<u8> = (0..256).map(|v| data_level(v as f32 / gain)).collect();
         for px in s.chunks_exact_mut(3) {
-            if is_valid(px) {
+            if has_data(px) {
                 for c in px {
                     *c = lut[*c as usize];
                 }
@@ -94,84 +86,27 @@ pub(in crate::detect) fn median_ratio(ratios: &mut [f32]) -> Option<f32> {
     Some(*ratios.select_nth_unstable_by(m, f32::total_cmp).1)
 }
 
-/// Per pixel, its stable states: means of runs of `RUN_SAMPLES` consecutive samples that agree
-/// (a vehicle driving by never makes one; the road does, and so does a vehicle waiting).
-/// The main state is the median of the stable runs that agree with their median (the
-/// plain median where no run is stable); a second state is the median of the other
-/// stable runs when there are `min_runs` of them. Returns the main states (BGR) and the
-/// second ones (BGR + a fourth byte, 1 where there is one).
+/// Per pixel, its stable states: means of runs of `RUN_SAMPLES` consecutive samples
+/// that agree (a vehicle driving by never makes one; the road does, and so does a
+/// vehicle waiting). The main state is the median of the stable runs that agree with
+/// their median (the plain median where no run is stable); a second state is the median
+/// of the other stable runs when there are `min_runs` of them. Returns the main states
+/// (BGR, `NO_DATA` where no sample holds data) and the second ones.
 pub(super) fn stable_states(
     samples: &[Vec<u8>],
     n_px: usize,
     cfg: &BackgroundConfig,
-) -> (Vec<u8>, Vec<u8>) {
-    let mut main = vec![0u8; n_px * 3];
-    let mut second = vec![0u8; n_px * 4];
-    let stable = cfg.stable_levels;
-    let near = cfg.differ_levels;
+) -> (Vec<u8>, Vec<Option<[u8; 3]>>) {
+    let mut main = no_data(n_px);
+    let mut second = vec![None; n_px];
     // Both halves of the image in parallel; each thread owns its slices of both outputs.
     let half = n_px.div_ceil(2);
     let (m_a, m_b) = main.split_at_mut(half * 3);
-    let (s_a, s_b) = second.split_at_mut(half * 4);
-    let work = |p0: usize, main: &mut [u8], second: &mut [u8]| {
-        let mut vals: Vec<[u8; 3]> = Vec::with_capacity(samples.len());
-        let mut runs: Vec<[u8; 3]> = Vec::with_capacity(samples.len());
-        let mut chan: Vec<u8> = Vec::with_capacity(samples.len());
-        for (i, (out, alt)) in main
-            .chunks_exact_mut(3)
-            .zip(second.chunks_exact_mut(4))
-            .enumerate()
-        {
-            let p = (p0 + i) * 3;
-            vals.clear();
-            vals.extend(
-                samples
-                    .iter()
-                    .map(|s| [s[p], s[p + 1], s[p + 2]])
-                    .filter(|q| is_valid(q)),
-            );
-            if vals.is_empty() {
-                continue;
-            }
-            // A pixel that never changes (most of the scene) is its mean.
-            let (mut lo, mut hi) = ([255u8; 3], [0u8; 3]);
-            for v in &vals {
-                for c in 0..3 {
-                    lo[c] = lo[c].min(v[c]);
-                    hi[c] = hi[c].max(v[c]);
-                }
-            }
-            if (0..3).all(|c| hi[c] - lo[c] <= stable) {
-                for c in 0..3 {
-                    let sum: u32 = vals.iter().map(|v| v[c] as u32).sum();
-                    out[c] = ((sum + vals.len() as u32 / 2) / vals.len() as u32).max(1) as u8;
-                }
-                continue;
-            }
-            runs.clear();
-            runs.extend(
-                vals.windows(RUN_SAMPLES)
-                    .filter_map(|t| stable_run(t, stable)),
-            );
-            let source: &[[u8; 3]] = if runs.is_empty() { &vals } else { &runs };
-            let m = channel_median(source, &mut chan);
-            out.copy_from_slice(&m);
-            if out == [0, 0, 0] {
-                out[0] = 1;
-            }
-            if runs.len() < cfg.min_runs {
-                continue;
-            }
-            runs.retain(|r| differs(r, &m, near));
-            if runs.len() < cfg.min_runs {
-                continue;
-            }
-            let m2 = channel_median(&runs, &mut chan);
-            alt[..3].copy_from_slice(&m2);
-            if alt[..3] == [0, 0, 0] {
-                alt[0] = 1;
-            }
-            alt[3] = 1;
+    let (s_a, s_b) = second.split_at_mut(half);
+    let work = |p0: usize, main: &mut [u8], second: &mut [Option<[u8; 3]>]| {
+        let mut scratch = StateScratch::with_capacity(samples.len());
+        for (i, (out, alt)) in main.chunks_exact_mut(3).zip(second).enumerate() {
+            *alt = pixel_states(samples, p0 + i, cfg, out, &mut scratch);
         }
     };
     std::thread::scope(|sc| {
@@ -179,6 +114,76 @@ pub(super) fn stable_states(
         work(half, m_b, s_b);
     });
     (main, second)
+}
+
+/// What `pixel_states` reuses from one pixel to the next.
+struct StateScratch {
+    vals: Vec<[u8; 3]>,
+    runs: Vec<[u8; 3]>,
+    chan: Vec<u8>,
+}
+
+impl StateScratch {
+    fn with_capacity(n: usize) -> StateScratch {
+        StateScratch {
+            vals: Vec::with_capacity(n),
+            runs: Vec::with_capacity(n),
+            chan: Vec::with_capacity(n),
+        }
+    }
+}
+
+/// The stable states of pixel `p` (`stable_states`): the main one written to `out`
+/// (left as it is where no sample holds data), the second one returned.
+fn pixel_states(
+    samples: &[Vec<u8>],
+    p: usize,
+    cfg: &BackgroundConfig,
+    out: &mut [u8],
+    scratch: &mut StateScratch,
+) -> Option<[u8; 3]> {
+    let StateScratch { vals, runs, chan } = scratch;
+    let stable = cfg.stable_levels;
+    vals.clear();
+    vals.extend(samples.iter().filter_map(|s| pixel(s, p)));
+    if vals.is_empty() {
+        return None;
+    }
+    // A pixel that never changes (most of the scene) is its mean.
+    let (mut lo, mut hi) = ([255u8; 3], [0u8; 3]);
+    for v in vals.iter() {
+        for c in 0..3 {
+            lo[c] = lo[c].min(v[c]);
+            hi[c] = hi[c].max(v[c]);
+        }
+    }
+    if (0..3).all(|c| hi[c] - lo[c] <= stable) {
+        for c in 0..3 {
+            let sum: u32 = vals.iter().map(|v| v[c] as u32).sum();
+            // At least 1 in every channel: data.
+            out[c] = ((sum + vals.len() as u32 / 2) / vals.len() as u32).max(1) as u8;
+        }
+        return None;
+    }
+    runs.clear();
+    runs.extend(
+        vals.windows(RUN_SAMPLES)
+            .filter_map(|t| stable_run(t, stable)),
+    );
+    let source: &[[u8; 3]] = if runs.is_empty() { vals } else { runs };
+    let m = channel_median(source, chan);
+    out.copy_from_slice(&m);
+    as_data(out);
+    if runs.len() < cfg.min_runs {
+        return None;
+    }
+    runs.retain(|r| differs(r, &m, cfg.differ_levels));
+    if runs.len() < cfg.min_runs {
+        return None;
+    }
+    let mut m2 = channel_median(runs, chan);
+    as_data(&mut m2);
+    Some(m2)
 }
 
 /// The mean of the samples `run` (rounded) when no channel spans more than `stable`
@@ -208,8 +213,16 @@ pub(super) fn channel_median(values: &[[u8; 3]], scratch: &mut Vec<u8>) -> [u8; 
 /// 255 where a pixel has a second state, opened by a disk of `d` px: what is left are
 /// the areas a vehicle waited on, not the edges of lane markings that the drone's
 /// sub-pixel jitter makes flicker.
-pub(super) fn open_mask(second: &[u8], w: usize, h: usize, d: i32) -> opencv::Result<Vec<u8>> {
-    let m: Vec<u8> = second.chunks_exact(4).map(|a| a[3] * 255).collect();
+pub(super) fn open_mask(
+    second: &[Option<[u8; 3]>],
+    w: usize,
+    h: usize,
+    d: i32,
+) -> opencv::Result<Vec<u8>> {
+    let m: Vec<u8> = second
+        .iter()
+        .map(|a| if a.is_some() { 255 } else { 0 })
+        .collect();
     let m = crate::cvmat::mat_from_slice(&m, 1, h)?;
     let out = crate::cvmat::morph(&m, imgproc::MORPH_OPEN, &crate::cvmat::disk(d)?)?;
     debug_assert_eq!(out.total(), w * h);

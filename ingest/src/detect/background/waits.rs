@@ -3,7 +3,7 @@
 
 use super::BackgroundConfig;
 use super::colours::CellColours;
-use super::pixels::{differs, is_valid, max_channel_gap, shows};
+use super::pixels::{differs, max_channel_gap, pixel, shows};
 
 /// How far around a pixel put back `restore` looks for the rim of its vehicle, px.
 const RIM_PX: usize = 6;
@@ -16,62 +16,99 @@ const STRETCH_SLACK_SAMPLES: usize = 1;
 /// (what the samples between show is neither of the two states).
 const WAIT_MAX_STEP_SAMPLES: usize = 3;
 
-/// Pixels a repair replaced (ascending), each with the stretch of samples (first, last)
-/// in which the value it replaced lasted (none when that was not one wait), looked up
-/// around a pixel by binary search: a detail beside them goes with them when its value
-/// lasted the same stretch, as the same vehicle's.
+/// What `waiting_stretch` takes for a wait in the median: this share of the samples.
+const MIN_WAIT_SHARE: f32 = 0.4;
+
+/// A stretch of time: the first and the last sample (indices, both in it) in which a
+/// pixel showed a value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Stretch {
+    pub(super) first: usize,
+    pub(super) last: usize,
+}
+
+impl Stretch {
+    /// How many samples it spans, both ends included.
+    pub(super) fn span(self) -> usize {
+        self.last - self.first + 1
+    }
+
+    /// Whether `other` is this stretch, give or take `STRETCH_SLACK_SAMPLES` at each
+    /// end: the same vehicle's wait.
+    fn matches(self, other: Stretch) -> bool {
+        self.first.abs_diff(other.first) <= STRETCH_SLACK_SAMPLES
+            && self.last.abs_diff(other.last) <= STRETCH_SLACK_SAMPLES
+    }
+}
+
+/// A pixel a repair replaced, and the stretch in which the value it replaced lasted
+/// (none when that was not one wait).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Replaced {
+    pub(super) pixel: usize,
+    pub(super) stretch: Option<Stretch>,
+}
+
+/// Pixels a repair replaced (ascending), each with its stretch ([`Replaced`]), looked
+/// up around a pixel by binary search: a detail beside them goes with them when its
+/// value lasted the same stretch, as the same vehicle's.
 pub(super) struct Waits {
     pub(super) pixels: Vec<usize>,
-    pub(super) stretches: Vec<Option<(usize, usize)>>,
-    pub(super) width: usize,
-    pub(super) height: usize,
+    stretches: Vec<Option<Stretch>>,
+    width: usize,
+    height: usize,
 }
 
 impl Waits {
+    /// `replaced` (in ascending order of pixels) on an image `width` × `height`.
+    pub(super) fn new(replaced: Vec<Replaced>, width: usize, height: usize) -> Waits {
+        debug_assert!(replaced.is_sorted_by_key(|r| r.pixel));
+        let (pixels, stretches) = replaced.into_iter().map(|r| (r.pixel, r.stretch)).unzip();
+        Waits {
+            pixels,
+            stretches,
+            width,
+            height,
+        }
+    }
+
+    /// `pixels` (ascending) of `image` given their second state, each with the
+    /// stretch in which its main state waited (`waiting_stretch`).
     pub(super) fn of(
         image: &[u8],
-        second: &[u8],
+        second: &[Option<[u8; 3]>],
         samples: &[Vec<u8>],
         pixels: Vec<usize>,
         cfg: &BackgroundConfig,
         height: usize,
     ) -> Waits {
-        debug_assert!(pixels.is_sorted());
-        let stretches = pixels
-            .iter()
-            .map(|&p| {
-                waiting_stretch(
+        let replaced = pixels
+            .into_iter()
+            .map(|p| Replaced {
+                pixel: p,
+                stretch: waiting_stretch(
                     samples,
                     p,
-                    &second[p * 4..p * 4 + 3],
+                    &second_of(second, p),
                     &image[p * 3..p * 3 + 3],
                     cfg,
-                )
+                ),
             })
             .collect();
-        Waits {
-            pixels,
-            stretches,
-            width: image.len() / 3 / height.max(1),
-            height,
-        }
+        Waits::new(replaced, image.len() / 3 / height.max(1), height)
     }
 
-    /// These and `more` (pixels not among these, with their stretches), in order.
-    pub(super) fn with(self, more: Vec<(usize, Option<(usize, usize)>)>) -> Waits {
-        let mut all: Vec<(usize, Option<(usize, usize)>)> = self
+    /// These and `more` (pixels not among these), in order.
+    pub(super) fn with(self, more: Vec<Replaced>) -> Waits {
+        let mut all: Vec<Replaced> = self
             .pixels
             .into_iter()
             .zip(self.stretches)
+            .map(|(pixel, stretch)| Replaced { pixel, stretch })
             .chain(more)
             .collect();
-        all.sort_unstable_by_key(|&(p, _)| p);
-        let (pixels, stretches) = all.into_iter().unzip();
-        Waits {
-            pixels,
-            stretches,
-            ..self
-        }
+        all.sort_unstable_by_key(|r| r.pixel);
+        Waits::new(all, self.width, self.height)
     }
 
     /// The pixels within `RIM_PX` of `p` (a square), in the image.
@@ -83,20 +120,22 @@ impl Waits {
         ys.flat_map(move |yy| xs.clone().map(move |xx| yy * w + xx))
     }
 
-    /// Whether one of these within `RIM_PX` of `p` waited in `(first, last)`, give or
-    /// take `STRETCH_SLACK_SAMPLES`.
-    pub(super) fn one_near(&self, p: usize, (first, last): (usize, usize)) -> bool {
+    /// Whether one of these within `RIM_PX` of `p` waited in `stretch`, give or take
+    /// `STRETCH_SLACK_SAMPLES`.
+    pub(super) fn one_near(&self, p: usize, stretch: Stretch) -> bool {
         self.window(p).any(|q| {
             self.pixels
                 .binary_search(&q)
                 .ok()
                 .and_then(|i| self.stretches[i])
-                .is_some_and(|(f, l)| {
-                    f.abs_diff(first) <= STRETCH_SLACK_SAMPLES
-                        && l.abs_diff(last) <= STRETCH_SLACK_SAMPLES
-                })
+                .is_some_and(|s| s.matches(stretch))
         })
     }
+}
+
+/// The second state of pixel `p`, which every pixel that may be put back has.
+pub(super) fn second_of(second: &[Option<[u8; 3]>], p: usize) -> [u8; 3] {
+    second[p].expect("a pixel put back has a second state")
 }
 
 /// The pixels within `RIM_PX` of `put_back` (not in it) whose main state, not of the
@@ -105,7 +144,7 @@ impl Waits {
 /// of one of those within `RIM_PX` of them lasted.
 pub(super) fn rim_came_and_went(
     image: &[u8],
-    second: &[u8],
+    second: &[Option<[u8; 3]>],
     road: &CellColours,
     samples: &[Vec<u8>],
     put_back: &Waits,
@@ -117,7 +156,7 @@ pub(super) fn rim_came_and_went(
     let mut near = vec![false; n_px];
     for &p in &put_back.pixels {
         for q in put_back.window(p) {
-            near[q] = second[q * 4 + 3] != 0;
+            near[q] = second[q].is_some();
         }
     }
     for &p in &put_back.pixels {
@@ -126,7 +165,7 @@ pub(super) fn rim_came_and_went(
     (0..n_px)
         .filter(|&p| near[p])
         .filter(|&p| {
-            let (alt, main) = (&second[p * 4..p * 4 + 3], &image[p * 3..p * 3 + 3]);
+            let (alt, main) = (second_of(second, p), &image[p * 3..p * 3 + 3]);
             // A main state of the road's colour is the road, whatever stood there
             // before and after it (the vehicles of a queue move up together).
             let main_f = [main[0] as f32, main[1] as f32, main[2] as f32];
@@ -136,36 +175,35 @@ pub(super) fn rim_came_and_went(
             {
                 return false;
             }
-            came_and_went(samples, p, alt, main, cfg).is_some_and(|s| put_back.one_near(p, s))
+            came_and_went(samples, p, &alt, main, cfg).is_some_and(|s| put_back.one_near(p, s))
         })
         .collect()
 }
 
 /// The longest stretch of samples in which pixel `p` shows `inner` (within
-/// `differ_levels`), its samples at most `WAIT_MAX_STEP_SAMPLES` apart and no `outer` between them, when
-/// it is one vehicle's wait: at least `one_stretch` of the samples showing `inner`, and
-/// at least `MIN_WAIT_SHARE` of all samples, as a waiting vehicle must be to be in the
-/// median. Its first and last sample.
+/// `differ_levels`), its samples at most `WAIT_MAX_STEP_SAMPLES` apart and no `outer`
+/// between them, when it is one vehicle's wait: at least `one_stretch` of the samples
+/// showing `inner`, and at least `MIN_WAIT_SHARE` of all samples, as a waiting vehicle
+/// must be to be in the median.
 pub(super) fn waiting_stretch(
     samples: &[Vec<u8>],
     p: usize,
     outer: &[u8],
     inner: &[u8],
     cfg: &BackgroundConfig,
-) -> Option<(usize, usize)> {
+) -> Option<Stretch> {
     let levels = cfg.differ_levels;
-    let (mut best, mut best_n) = ((0usize, 0usize), 0usize);
+    let (mut best, mut best_n) = (Stretch { first: 0, last: 0 }, 0usize);
     let (mut start, mut n, mut prev) = (0usize, 0usize, None::<usize>);
     let (mut n_inner, mut n_valid) = (0usize, 0usize);
     for (j, s) in samples.iter().enumerate() {
-        let px = &s[p * 3..p * 3 + 3];
-        if !is_valid(px) {
+        let Some(px) = pixel(s, p) else {
             continue;
-        }
+        };
         n_valid += 1;
-        if !differs(px, outer, levels) {
+        if !differs(&px, outer, levels) {
             prev = None;
-        } else if !differs(px, inner, levels) {
+        } else if !differs(&px, inner, levels) {
             n_inner += 1;
             if prev.is_none_or(|q| j > q + WAIT_MAX_STEP_SAMPLES) {
                 (start, n) = (j, 0);
@@ -173,7 +211,13 @@ pub(super) fn waiting_stretch(
             n += 1;
             prev = Some(j);
             if n > best_n {
-                (best, best_n) = ((start, j), n);
+                (best, best_n) = (
+                    Stretch {
+                        first: start,
+                        last: j,
+                    },
+                    n,
+                );
             }
         }
     }
@@ -182,9 +226,6 @@ pub(super) fn waiting_stretch(
         && best_n as f32 >= MIN_WAIT_SHARE * n_valid as f32;
     enough.then_some(best)
 }
-
-/// What `waiting_stretch` takes for a wait in the median: this share of the samples.
-const MIN_WAIT_SHARE: f32 = 0.4;
 
 /// Whether pixel `p` shows `inner` in one vehicle's wait (`waiting_stretch`) and `outer`
 /// in at least `min_samples` samples before it and as many after it: something stood
@@ -198,15 +239,16 @@ fn came_and_went(
     outer: &[u8],
     inner: &[u8],
     cfg: &BackgroundConfig,
-) -> Option<(usize, usize)> {
-    let (first, last) = waiting_stretch(samples, p, outer, inner, cfg)?;
+) -> Option<Stretch> {
+    let stretch = waiting_stretch(samples, p, outer, inner, cfg)?;
     let seen = |part: &[Vec<u8>]| {
         part.iter()
             .filter(|s| shows(s, p, outer, cfg.differ_levels))
             .count()
     };
     let min = cfg.recur.min_samples;
-    (seen(&samples[..first]) >= min && seen(&samples[last + 1..]) >= min).then_some((first, last))
+    (seen(&samples[..stretch.first]) >= min && seen(&samples[stretch.last + 1..]) >= min)
+        .then_some(stretch)
 }
 
 #[cfg(test)]
