@@ -2,7 +2,7 @@
 //! typical colour (medians over cells), the colour seen most often in the samples; and
 //! per pixel the samples that differ from the background.
 
-use super::parts::in_two_halves;
+use super::parts::{in_parts, ranges, run_all, split_mut};
 use super::pixels::{data_level, differs, has_data, lum, no_data, pixel};
 use super::states::channel_median;
 use opencv::core::{self, Mat, Point, Size};
@@ -49,10 +49,11 @@ pub(super) fn local_median(
     h: usize,
     window: i32,
     min_px: usize,
+    threads: usize,
 ) -> CellColours {
     let (cw, ch) = (w.div_ceil(CELL_PX), h.div_ceil(CELL_PX));
-    // Rows of cells in two halves, one per core.
-    let cells: Vec<Option<[u8; 3]>> = in_two_halves(ch, |rows| {
+    // Rows of cells in parts, one per thread.
+    let cells: Vec<Option<[u8; 3]>> = in_parts(ch, threads, |rows| {
         let mut cells = Vec::with_capacity(rows.len() * cw);
         let mut chan: Vec<u8> = Vec::with_capacity(CELL_PX * CELL_PX);
         let mut vals: Vec<[u8; 3]> = Vec::with_capacity(CELL_PX * CELL_PX);
@@ -98,10 +99,11 @@ pub(super) fn local_road_mode(
     h: usize,
     window: i32,
     min_px: usize,
+    threads: usize,
 ) -> CellColours {
     let (cw, ch) = (w.div_ceil(CELL_PX), h.div_ceil(CELL_PX));
-    // Rows of cells in two halves, one per core.
-    let cells: Vec<Option<[u8; 3]>> = in_two_halves(ch, |rows| {
+    // Rows of cells in parts, one per thread.
+    let cells: Vec<Option<[u8; 3]>> = in_parts(ch, threads, |rows| {
         let mut cells = Vec::with_capacity(rows.len() * cw);
         let mut hist = [0usize; MODE_BINS];
         let mut chan: Vec<u8> = Vec::new();
@@ -309,12 +311,17 @@ pub(super) fn local_mean(
     Ok(LocalMeans(out))
 }
 
-/// Per pixel: the samples differing from the background, and those holding data.
-pub(super) fn counts(samples: &[Vec<u8>], image: &[u8], levels: u8) -> (Vec<u16>, Vec<u16>) {
+/// Per pixel: the samples differing from the background, and those holding data (on
+/// `threads` threads).
+pub(super) fn counts(
+    samples: &[Vec<u8>],
+    image: &[u8],
+    levels: u8,
+    threads: usize,
+) -> (Vec<u16>, Vec<u16>) {
     let n_px = image.len() / 3;
     let (mut fg, mut valid) = (vec![0u16; n_px], vec![0u16; n_px]);
-    // Two halves of the pixels on two threads.
-    let half = n_px.div_ceil(2);
+    // The pixels in parts, one per thread.
     let count = |p0: usize, fg: &mut [u16], valid: &mut [u16]| {
         let image = &image[p0 * 3..(p0 + fg.len()) * 3];
         for s in samples {
@@ -329,11 +336,19 @@ pub(super) fn counts(samples: &[Vec<u8>], image: &[u8], levels: u8) -> (Vec<u16>
             }
         }
     };
-    let ((fg_a, fg_b), (valid_a, valid_b)) = (fg.split_at_mut(half), valid.split_at_mut(half));
-    std::thread::scope(|sc| {
-        sc.spawn(|| count(0, fg_a, valid_a));
-        count(half, fg_b, valid_b);
-    });
+    let parts = ranges(n_px, threads);
+    let fgs = split_mut(&mut fg, &parts);
+    let valids = split_mut(&mut valid, &parts);
+    let count = &count;
+    let jobs = parts
+        .iter()
+        .zip(fgs.into_iter().zip(valids))
+        .map(|(range, (fg, valid))| {
+            let p0 = range.start;
+            move || count(p0, fg, valid)
+        })
+        .collect();
+    run_all(jobs);
     (fg, valid)
 }
 
@@ -355,10 +370,10 @@ mod tests {
         let medians = per_channel_medians(&samples);
         let nothing = vec![0u8; W * H];
         let p = 10 * W + 30;
-        let by_image = local_median(&medians, &nothing, W, H, 113, 16);
+        let by_image = local_median(&medians, &nothing, W, H, 113, 16, 2);
         let grey = by_image.at(p).unwrap();
         assert!(grey[0] > 110.0, "the medians hold the grey van: {grey:?}");
-        let mode = local_road_mode(&samples, &nothing, W, H, 113, 16);
+        let mode = local_road_mode(&samples, &nothing, W, H, 113, 16, 2);
         let road = mode.at(p).unwrap();
         assert!(
             road.iter().all(|&c| (c - 88.0).abs() <= 6.0),
@@ -366,7 +381,7 @@ mod tests {
         );
         // Pixels left out (never driven) give nothing.
         let all = vec![255u8; W * H];
-        let none = local_road_mode(&samples, &all, W, H, 113, 16);
+        let none = local_road_mode(&samples, &all, W, H, 113, 16, 2);
         assert!(none.cells.iter().all(Option::is_none));
     }
 }

@@ -51,6 +51,7 @@ use super::canvas::Canvas;
 use colours::{counts, local_mean, local_median, local_road_mode};
 use opencv::core::{Mat, Size};
 use opencv::prelude::*;
+use parts::in_parts_mut;
 use pixels::{as_data, clear, no_data};
 use recurring::restore_recurring;
 use restore::restore;
@@ -116,6 +117,10 @@ pub struct BackgroundConfig {
     pub max_sample_bytes: usize,
     /// The road recurring between the vehicles of a queue.
     pub recur: RecurConfig,
+    /// Threads the work over pixels and samples is cut over (2 by default; 0 counts as
+    /// 1). Each thread takes a contiguous part and the parts are joined in order, so
+    /// the background is the same whatever the number.
+    pub threads: usize,
 }
 
 /// Tuning of the repair where the road shows only between the vehicles of a queue
@@ -165,6 +170,7 @@ impl Default for BackgroundConfig {
             marking_max_px: 7,
             max_sample_bytes: 768 << 20,
             recur: RecurConfig::default(),
+            threads: 2,
         }
     }
 }
@@ -297,26 +303,22 @@ impl BackgroundBuilder {
             (self.width, self.height),
             "the canvas grows this reference frame"
         );
-        // Each sample onto the canvas, two at a time.
-        let mut samples: Vec<Option<Sample>> = std::mem::take(&mut self.samples)
+        // Each sample onto the canvas, one part of them per thread; each goes once
+        // warped.
+        let mut frames: Vec<Option<Sample>> = std::mem::take(&mut self.samples)
             .into_iter()
             .map(Some)
             .collect();
-        let half = samples.len().div_ceil(2);
-        let (a, b) = samples.split_at_mut(half);
-        let on_canvas = |part: &mut [Option<Sample>]| -> opencv::Result<Vec<Vec<u8>>> {
+        let parts = in_parts_mut(&mut frames, self.cfg.threads, |_, part| {
             part.iter_mut()
                 .filter_map(Option::take)
                 .map(|s| canvas_pixels(s, &canvas))
-                .collect()
-        };
-        let (first, second) = std::thread::scope(|sc| {
-            let first = sc.spawn(|| on_canvas(a));
-            let second = on_canvas(b);
-            (first.join().expect("a sample warp thread panicked"), second)
+                .collect::<opencv::Result<Vec<Vec<u8>>>>()
         });
-        let mut samples = first?;
-        samples.extend(second?);
+        let mut samples = Vec::with_capacity(frames.len());
+        for part in parts {
+            samples.extend(part?);
+        }
         let background = build_from(&self.cfg, &mut samples, canvas, None)?;
         let kept = keep.then(|| KeptSamples {
             frames: std::mem::take(&mut self.frames),
@@ -338,7 +340,11 @@ fn build_from(
     driven: Option<&[u16]>,
 ) -> opencv::Result<Background> {
     let (w, h) = (canvas.width, canvas.height);
-    normalise_gains(samples, &canvas.reference_grid(GAIN_GRID_STEP_PX));
+    normalise_gains(
+        samples,
+        &canvas.reference_grid(GAIN_GRID_STEP_PX),
+        cfg.threads,
+    );
     let (mut image, alt) = stable_states(samples, w * h, cfg);
     let ambiguous = open_mask(&alt, w, h, cfg.ambiguity_open_px)?;
     let local = local_mean(&image, &ambiguous, w, h, cfg.road_window_px)?;
@@ -347,7 +353,7 @@ fn build_from(
     // lane never change.
     let changed = match driven {
         Some(d) => d.to_vec(),
-        None => counts(samples, &image, cfg.differ_levels).0,
+        None => counts(samples, &image, cfg.differ_levels, cfg.threads).0,
     };
     let never_driven: Vec<u8> = changed
         .iter()
@@ -360,11 +366,19 @@ fn build_from(
         .map(|(&a, &n)| a | n)
         .collect();
     let window = cfg.recur.window_px;
-    let mut typical = local_median(&image, &not_road, w, h, window, TYPICAL_MIN_PX);
+    let mut typical = local_median(&image, &not_road, w, h, window, TYPICAL_MIN_PX, cfg.threads);
     drop(not_road);
     // Where no traffic drove near, the unambiguous pixels around.
     if typical.cells.iter().any(Option::is_none) {
-        let all = local_median(&image, &ambiguous, w, h, window, TYPICAL_FALLBACK_MIN_PX);
+        let all = local_median(
+            &image,
+            &ambiguous,
+            w,
+            h,
+            window,
+            TYPICAL_FALLBACK_MIN_PX,
+            cfg.threads,
+        );
         for (t, a) in typical.cells.iter_mut().zip(all.cells) {
             if t.is_none() {
                 *t = a;
@@ -377,7 +391,15 @@ fn build_from(
     // there (the typical one where too little was driven around to tell). The
     // detector keeps the typical one: its standing vehicles are found where the
     // background is far from it.
-    let mut road_mode = local_road_mode(samples, &never_driven, w, h, window, MODE_MIN_SAMPLE_PX);
+    let mut road_mode = local_road_mode(
+        samples,
+        &never_driven,
+        w,
+        h,
+        window,
+        MODE_MIN_SAMPLE_PX,
+        cfg.threads,
+    );
     drop(never_driven);
     for (m, t) in road_mode.cells.iter_mut().zip(&typical.cells) {
         if m.is_none() {
@@ -398,7 +420,7 @@ fn build_from(
     drop(ambiguous);
     let road_colour = local.to_pixels();
     drop(local);
-    let (foreground_counts, valid_counts) = counts(samples, &image, cfg.differ_levels);
+    let (foreground_counts, valid_counts) = counts(samples, &image, cfg.differ_levels, cfg.threads);
     Ok(Background {
         image,
         width: w,
@@ -571,5 +593,58 @@ mod tests {
             12
         ));
         assert_eq!(bg.valid_counts[55], 20);
+    }
+
+    #[test]
+    fn the_background_is_the_same_whatever_the_number_of_threads() {
+        // A vehicle waits most of the recording (its second state put back), a queue
+        // moves up (the road recurs between its vehicles), traffic drives by, the
+        // exposure drifts and part of the frame is outside now and then.
+        let build = |threads: usize| {
+            let mut rng = SimRng::new(21);
+            let empty = road(&mut rng);
+            let cfg = BackgroundConfig {
+                threads,
+                ..BackgroundConfig::default()
+            };
+            let mut b = BackgroundBuilder::new(W, H, cfg);
+            for k in 0..40 {
+                let mut f = empty.clone();
+                if k >= 8 {
+                    paint(&mut f, 10, 15, 30, 25, [200, 40, 40]);
+                }
+                match k {
+                    0..15 => paint(&mut f, 34, 4, 54, 12, [236, 238, 240]),
+                    15..25 if k % 3 != 1 => paint(&mut f, 34, 4, 54, 12, passing(k)),
+                    15..25 => {}
+                    _ => paint(&mut f, 34, 4, 54, 12, [40, 40, 160]),
+                }
+                let x = (k * 3) % (W - 8);
+                paint(&mut f, x, 30, x + 8, 35, passing(k));
+                if k % 7 == 0 {
+                    paint(&mut f, 52, 0, W, H, NO_DATA);
+                }
+                let gain = 1.0 + 0.05 * ((k as f64) * 0.7).sin();
+                b.add_reference_pixels(noisy(&f, &mut rng, gain));
+            }
+            b.build().unwrap()
+        };
+        let two = build(2);
+        assert!(two.pixels_restored > 100, "{}", two.pixels_restored);
+        for threads in [1, 3] {
+            let other = build(threads);
+            assert!(other.image == two.image, "the image with {threads} threads");
+            assert!(other.road_colour == two.road_colour, "{threads} threads");
+            assert!(other.road_typical == two.road_typical, "{threads} threads");
+            assert!(
+                other.foreground_counts == two.foreground_counts,
+                "{threads} threads"
+            );
+            assert!(other.valid_counts == two.valid_counts, "{threads} threads");
+            assert_eq!(
+                other.pixels_restored, two.pixels_restored,
+                "{threads} threads"
+            );
+        }
     }
 }

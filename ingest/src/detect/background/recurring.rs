@@ -3,6 +3,7 @@
 //! one seen in one stretch of time.
 
 use super::colours::CellColours;
+use super::parts::in_parts_mut;
 use super::pixels::{data_level, max_channel_gap, pixel};
 use super::restore::thin_bright;
 use super::waits::{Replaced, Stretch, Waits};
@@ -50,20 +51,19 @@ pub(super) fn restore_recurring(
     // to): a marking that a vehicle of the road's colour covered twice at the end of
     // the recording stays.
     let thin = thin_bright(image, height, cfg.marking_max_px, cfg.differ_levels)?;
-    // Both halves of the image in parallel, each thread with its own slice.
-    let half = (image.len() / 3).div_ceil(2);
-    let (a, b) = image.split_at_mut(half * 3);
-    let regions_in = |p0: usize, part: &mut [u8]| -> Vec<Replaced> {
+    // The image in parts, one per thread, each with its own slice.
+    let pixels = image.as_chunks_mut::<3>().0;
+    let parts = in_parts_mut(pixels, cfg.threads, |p0, part| {
         let mut scratch = RecurScratch::default();
         let mut replaced = Vec::new();
-        for i in 0..part.len() / 3 {
+        for (i, px) in part.iter_mut().enumerate() {
             let p = p0 + i;
             if thin[p] != 0 {
                 continue;
             }
-            let bg = [part[i * 3], part[i * 3 + 1], part[i * 3 + 2]];
-            if let Some((c, stretch)) = recurring_road(p, bg, samples, typical, cfg, &mut scratch) {
-                part[i * 3..i * 3 + 3].copy_from_slice(&c);
+            if let Some((c, stretch)) = recurring_road(p, *px, samples, typical, cfg, &mut scratch)
+            {
+                *px = c;
                 replaced.push(Replaced {
                     pixel: p,
                     stretch: Some(stretch),
@@ -71,15 +71,8 @@ pub(super) fn restore_recurring(
             }
         }
         replaced
-    };
-    let replaced = std::thread::scope(|sc| {
-        let first = sc.spawn(|| regions_in(0, a));
-        let second = regions_in(half, b);
-        let mut all = first.join().expect("background thread");
-        all.extend(second);
-        all
     });
-    let regions = Waits::new(replaced, width, height);
+    let regions = Waits::new(parts.into_iter().flatten().collect(), width, height);
     let mut scratch = RecurScratch::default();
     let details: Vec<(usize, [u8; 3])> = (0..thin.len())
         .filter(|&p| thin[p] != 0)

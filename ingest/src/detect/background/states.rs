@@ -2,7 +2,7 @@
 //! the samples' exposure is normalised; the mask of the pixels with a second state.
 
 use super::BackgroundConfig;
-use super::parts::in_two_halves;
+use super::parts::{in_parts, in_parts_mut, ranges, run_all, split_mut};
 use super::pixels::{as_data, data_level, differs, has_data, lum, no_data, pixel};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -24,11 +24,12 @@ const GAIN_TOLERANCE_SHARE: f32 = 0.005;
 const RATIO_MIN_PX: usize = 50;
 
 /// Scales each sample so that its typical ratio to the samples' median is 1 (the
-/// drone's exposure drifts), from a sparse grid of pixels (canvas indices).
-pub(super) fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
+/// drone's exposure drifts), from a sparse grid of pixels (canvas indices), on
+/// `threads` threads.
+pub(super) fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize], threads: usize) {
     let reference: Vec<f32> = {
         let samples = &*samples;
-        in_two_halves(grid.len(), |range| {
+        in_parts(grid.len(), threads, |range| {
             let mut column = Vec::with_capacity(samples.len());
             grid[range]
                 .iter()
@@ -69,11 +70,9 @@ pub(super) fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize]) {
             }
         }
     };
-    // Each sample's gain on its own: half of them on a second thread.
-    let (a, b) = samples.split_at_mut(samples.len() / 2);
-    std::thread::scope(|sc| {
-        sc.spawn(|| a.iter_mut().for_each(normalise));
-        b.iter_mut().for_each(normalise);
+    // Each sample's gain on its own.
+    in_parts_mut(samples, threads, |_, part| {
+        part.iter_mut().for_each(normalise)
     });
 }
 
@@ -99,20 +98,24 @@ pub(super) fn stable_states(
 ) -> (Vec<u8>, Vec<Option<[u8; 3]>>) {
     let mut main = no_data(n_px);
     let mut second = vec![None; n_px];
-    // Both halves of the image in parallel; each thread owns its slices of both outputs.
-    let half = n_px.div_ceil(2);
-    let (m_a, m_b) = main.split_at_mut(half * 3);
-    let (s_a, s_b) = second.split_at_mut(half);
-    let work = |p0: usize, main: &mut [u8], second: &mut [Option<[u8; 3]>]| {
-        let mut scratch = StateScratch::with_capacity(samples.len());
-        for (i, (out, alt)) in main.chunks_exact_mut(3).zip(second).enumerate() {
-            *alt = pixel_states(samples, p0 + i, cfg, out, &mut scratch);
-        }
-    };
-    std::thread::scope(|sc| {
-        sc.spawn(|| work(0, m_a, s_a));
-        work(half, m_b, s_b);
-    });
+    // The image in parts, one per thread; each owns its slices of both outputs.
+    let parts = ranges(n_px, cfg.threads);
+    let mains = split_mut(main.as_chunks_mut::<3>().0, &parts);
+    let seconds = split_mut(&mut second, &parts);
+    let jobs = parts
+        .iter()
+        .zip(mains.into_iter().zip(seconds))
+        .map(|(range, (outs, alts))| {
+            let p0 = range.start;
+            move || {
+                let mut scratch = StateScratch::with_capacity(samples.len());
+                for (i, (out, alt)) in outs.iter_mut().zip(alts).enumerate() {
+                    *alt = pixel_states(samples, p0 + i, cfg, out, &mut scratch);
+                }
+            }
+        })
+        .collect();
+    run_all(jobs);
     (main, second)
 }
 
