@@ -4,7 +4,7 @@
 //! `#[cfg(test)]` modules). A line of code is a line with something on it besides
 //! comments; a function's lines run from its `fn` to its closing brace, blank and
 //! comment lines included. What breaks a rule is named with its size; [`ALLOWED`] lists
-//! the files let off.
+//! the files let off, and is empty.
 
 use std::path::{Path, PathBuf};
 
@@ -14,11 +14,9 @@ const MAX_FILE_CODE_LINES: usize = 800;
 /// Lines a function may span, from `fn` to its closing brace.
 const MAX_FN_LINES: usize = 120;
 
-/// Files let off both rules, relative to the workspace root, while they are split by
-/// job; a file that grows past a rule is split, not added here.
-const ALLOWED: &[&str] = &[
-    "ingest/src/detect/background.rs",
-];
+/// Files let off both rules, relative to the workspace root. Empty: a file that grows
+/// past a rule is split by job, not added here.
+const ALLOWED: &[&str] = &[];
 
 /// The folders whose `.rs` files are checked (those that exist), relative to the root.
 const SOURCE_DIRS: &[&str] = &[

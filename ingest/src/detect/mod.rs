@@ -83,12 +83,23 @@ pub struct DetectOptions {
     /// Keep the background's samples for [`second_look`] (about 420 MB at 1080p).
     pub keep_samples: bool,
     /// Threads that run the classical detector, each with its own detector on the frames
-    /// it takes from the queue (at least one; 2 by default). The detections do not depend
-    /// on it: each frame is detected on its own, and they are sorted by frame.
+    /// it takes from the queue (at least one; [`DEFAULT_THREADS`]). The detections do not
+    /// depend on it: each frame is detected on its own, and they are sorted by frame.
+    /// ([`DetectOptions::set_threads`] sets it and the background's together.)
     pub threads: usize,
 }
 
+/// Threads of the detection pass and of the background model unless told otherwise: the
+/// two cores of the machine the defaults were measured on.
+pub const DEFAULT_THREADS: usize = 2;
+
 impl DetectOptions {
+    /// The detection pass and the background model on `n` threads each.
+    pub fn set_threads(&mut self, n: usize) {
+        self.threads = n;
+        self.background.threads = n;
+    }
+
     pub fn new(m_per_px: f64) -> Self {
         DetectOptions {
             detector: DetectorChoice::Classical,
@@ -99,7 +110,7 @@ impl DetectOptions {
             road_mask: None,
             background_image: None,
             keep_samples: false,
-            threads: 2,
+            threads: DEFAULT_THREADS,
         }
     }
 }

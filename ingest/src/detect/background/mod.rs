@@ -117,8 +117,8 @@ pub struct BackgroundConfig {
     pub max_sample_bytes: usize,
     /// The road recurring between the vehicles of a queue.
     pub recur: RecurConfig,
-    /// Threads the work over pixels and samples is cut over (2 by default; 0 counts as
-    /// 1). Each thread takes a contiguous part and the parts are joined in order, so
+    /// Threads the work over pixels and samples is cut over ([`super::DEFAULT_THREADS`];
+    /// 0 counts as 1). Each thread takes a contiguous part and the parts are joined in order, so
     /// the background is the same whatever the number.
     pub threads: usize,
 }
@@ -170,7 +170,7 @@ impl Default for BackgroundConfig {
             marking_max_px: 7,
             max_sample_bytes: 768 << 20,
             recur: RecurConfig::default(),
-            threads: 2,
+            threads: super::DEFAULT_THREADS,
         }
     }
 }
