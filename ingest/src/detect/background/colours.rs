@@ -3,7 +3,7 @@
 //! per pixel the samples that differ from the background.
 
 use super::parts::{in_parts, ranges, run_all, split_mut};
-use super::pixels::{data_level, differs, has_data, lum, no_data, pixel};
+use super::pixels::{data_at, data_level, differs, has_data, lum, no_data, pixel};
 use super::states::channel_median;
 use opencv::core::{self, Mat, Point, Size};
 use opencv::imgproc;
@@ -119,7 +119,7 @@ pub(super) fn local_road_mode(
                 };
                 hist.fill(0);
                 for p in pixels() {
-                    for px in samples.iter().filter_map(|s| pixel(s, p)) {
+                    for px in data_at(samples, p) {
                         hist[lum(&px) as usize / MODE_BIN_LEVELS] += 1;
                     }
                 }
@@ -130,7 +130,7 @@ pub(super) fn local_road_mode(
                     .unwrap_or(reach);
                 vals.clear();
                 for p in pixels() {
-                    for px in samples.iter().filter_map(|s| pixel(s, p)) {
+                    for px in data_at(samples, p) {
                         if (lum(&px) as usize / MODE_BIN_LEVELS).abs_diff(peak) <= reach {
                             vals.push(px);
                         }

@@ -22,9 +22,20 @@ pub(super) fn has_data(px: &[u8]) -> bool {
 }
 
 /// Pixel `p` of `pixels` (three bytes a pixel), `None` where it holds no data.
+#[inline]
 pub(super) fn pixel(pixels: &[u8], p: usize) -> Option<[u8; 3]> {
     let px = [pixels[p * 3], pixels[p * 3 + 1], pixels[p * 3 + 2]];
     (px != NO_DATA).then_some(px)
+}
+
+/// Pixel `p` of each of `samples` that holds data there, in the samples' order (the
+/// hot loops' form of [`pixel`]: a map then a filter, which the compiler keeps inline).
+#[inline]
+pub(super) fn data_at(samples: &[Vec<u8>], p: usize) -> impl Iterator<Item = [u8; 3]> + '_ {
+    samples
+        .iter()
+        .map(move |s| [s[p * 3], s[p * 3 + 1], s[p * 3 + 2]])
+        .filter(|q| *q != NO_DATA)
 }
 
 /// Marks the pixel `px` (three bytes) as holding no data.

@@ -4,7 +4,7 @@
 
 use super::colours::CellColours;
 use super::parts::in_parts_mut;
-use super::pixels::{data_level, max_channel_gap, pixel};
+use super::pixels::{data_at, data_level, max_channel_gap};
 use super::restore::thin_bright;
 use super::waits::{Replaced, Stretch, Waits};
 use super::{BackgroundConfig, RecurConfig};
@@ -236,7 +236,7 @@ fn recurring_road(
         return None;
     }
     vals.clear();
-    vals.extend(samples.iter().filter_map(|s| pixel(s, p)));
+    vals.extend(data_at(samples, p));
     if vals.len() < COMPARED_VALUES * min_samples {
         return None;
     }

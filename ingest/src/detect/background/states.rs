@@ -3,7 +3,7 @@
 
 use super::BackgroundConfig;
 use super::parts::{in_parts, in_parts_mut, ranges, run_all, split_mut};
-use super::pixels::{as_data, data_level, differs, has_data, lum, no_data, pixel};
+use super::pixels::{as_data, data_at, data_level, differs, has_data, lum, no_data, pixel};
 use opencv::imgproc;
 use opencv::prelude::*;
 
@@ -35,7 +35,7 @@ pub(super) fn normalise_gains(samples: &mut [Vec<u8>], grid: &[usize], threads: 
                 .iter()
                 .map(|&p| {
                     column.clear();
-                    column.extend(samples.iter().filter_map(|s| pixel(s, p)).map(|q| lum(&q)));
+                    column.extend(data_at(samples, p).map(|q| lum(&q)));
                     if column.is_empty() {
                         return 0.0;
                     }
@@ -138,6 +138,7 @@ impl StateScratch {
 
 /// The stable states of pixel `p` (`stable_states`): the main one written to `out`
 /// (left as it is where no sample holds data), the second one returned.
+#[inline]
 fn pixel_states(
     samples: &[Vec<u8>],
     p: usize,
@@ -148,7 +149,7 @@ fn pixel_states(
     let StateScratch { vals, runs, chan } = scratch;
     let stable = cfg.stable_levels;
     vals.clear();
-    vals.extend(samples.iter().filter_map(|s| pixel(s, p)));
+    vals.extend(data_at(samples, p));
     if vals.is_empty() {
         return None;
     }
@@ -171,7 +172,7 @@ fn pixel_states(
     runs.clear();
     runs.extend(
         vals.windows(RUN_SAMPLES)
-            .filter_map(|t| stable_run(t, stable)),
+            .filter_map(|t| stable_run(t.try_into().expect("a window of RUN_SAMPLES"), stable)),
     );
     let source: &[[u8; 3]] = if runs.is_empty() { vals } else { runs };
     let m = channel_median(source, chan);
@@ -191,13 +192,14 @@ fn pixel_states(
 
 /// The mean of the samples `run` (rounded) when no channel spans more than `stable`
 /// levels in it.
-fn stable_run(run: &[[u8; 3]], stable: u8) -> Option<[u8; 3]> {
+#[inline]
+fn stable_run(run: &[[u8; 3]; RUN_SAMPLES], stable: u8) -> Option<[u8; 3]> {
     let agree = (0..3).all(|c| {
         let lo = run.iter().map(|v| v[c]).fold(u8::MAX, u8::min);
         let hi = run.iter().map(|v| v[c]).fold(u8::MIN, u8::max);
         hi - lo <= stable
     });
-    let n = run.len() as u16;
+    let n = RUN_SAMPLES as u16;
     agree.then(|| {
         [0, 1, 2].map(|c| ((run.iter().map(|v| v[c] as u16).sum::<u16>() + n / 2) / n) as u8)
     })
