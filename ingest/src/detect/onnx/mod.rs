@@ -16,15 +16,25 @@
 //! Boxes are axis-aligned in the frame: they become [`Detection`]s with
 //! `axis_aligned = true`, and the tracker gives them their heading (the direction of
 //! travel) and their footprint ([`urbanflow::detection::footprint_in_axis_box`]).
+//!
+//! Here the detector (the session, letterbox, tiles, threshold); in `classes` the class
+//! maps, in `boxes` NMS, the letterbox and the tiles, in `outputs` each layout's decoder.
 
 use crate::ort_runtime;
 use opencv::core::{self, Mat, Rect, Scalar, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
-use ort::session::{Session, SessionOutputs};
+use ort::session::Session;
 use ort::value::{Tensor, TensorElementType, ValueType};
 use std::path::{Path, PathBuf};
-use urbanflow::types::VehicleClass;
+
+mod boxes;
+mod classes;
+mod outputs;
+
+pub use boxes::{AxisBox, Letterbox, nms, tiles};
+pub use classes::ClassMap;
+use outputs::{Outputs, RawBox};
 
 /// The output layouts understood.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -45,72 +55,6 @@ pub enum InputScale {
     /// (RGB / 255 - ImageNet mean) / ImageNet std (mmdetection without the
     /// normalisation baked in).
     Imagenet,
-}
-
-/// A model's class ids onto vehicle classes (ids that map to nothing are dropped).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ClassMap(pub Vec<(i64, VehicleClass)>);
-
-impl ClassMap {
-    /// COCO's 80 contiguous classes (Ultralytics, mmdetection): 2 car, 3 motorcycle,
-    /// 5 bus, 7 truck.
-    pub fn coco80() -> Self {
-        ClassMap(vec![
-            (2, VehicleClass::Car),
-            (3, VehicleClass::Motorcycle),
-            (5, VehicleClass::Bus),
-            (7, VehicleClass::Truck),
-        ])
-    }
-    /// COCO category ids (torchvision): 3 car, 4 motorcycle, 6 bus, 8 truck.
-    pub fn coco91() -> Self {
-        ClassMap(vec![
-            (3, VehicleClass::Car),
-            (4, VehicleClass::Motorcycle),
-            (6, VehicleClass::Bus),
-            (8, VehicleClass::Truck),
-        ])
-    }
-    /// What `export-training` writes: 0 car, 1 van, 2 truck, 3 bus.
-    pub fn urbanflow() -> Self {
-        ClassMap(
-            crate::detect::export::TRAINING_CLASSES
-                .iter()
-                .enumerate()
-                .map(|(i, c)| (i as i64, *c))
-                .collect(),
-        )
-    }
-    /// `coco80`, `coco91`, `urbanflow`, or explicit pairs `2=car,7=truck`.
-    pub fn parse(s: &str) -> Result<Self, String> {
-        match s {
-            "coco80" => return Ok(Self::coco80()),
-            "coco91" => return Ok(Self::coco91()),
-            "urbanflow" => return Ok(Self::urbanflow()),
-            _ => {}
-        }
-        let mut out = Vec::new();
-        for part in s.split(',').filter(|p| !p.trim().is_empty()) {
-            let (id, class) = part
-                .split_once('=')
-                .ok_or_else(|| format!("class map entry {part:?} is not ID=CLASS (e.g. 2=car)"))?;
-            let id: i64 = id
-                .trim()
-                .parse()
-                .map_err(|_| format!("class id {id:?} is not an integer"))?;
-            let class: VehicleClass = class.trim().parse().map_err(|e| format!("{e}"))?;
-            out.push((id, class));
-        }
-        if out.is_empty() {
-            return Err(format!(
-                "class map {s:?} is empty (use coco80, coco91, urbanflow or ID=CLASS,...)"
-            ));
-        }
-        Ok(ClassMap(out))
-    }
-    pub fn get(&self, id: i64) -> Option<VehicleClass> {
-        self.0.iter().find(|(i, _)| *i == id).map(|(_, c)| *c)
-    }
 }
 
 /// Tuning of an ONNX detector.
@@ -176,94 +120,6 @@ pub enum OnnxError {
     Run { path: PathBuf, message: String },
     #[error(transparent)]
     OpenCv(#[from] opencv::Error),
-}
-
-/// An axis-aligned box in frame pixels.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AxisBox {
-    pub x0: f32,
-    pub y0: f32,
-    pub x1: f32,
-    pub y1: f32,
-    pub score: f32,
-    pub class: VehicleClass,
-}
-
-impl AxisBox {
-    fn area(&self) -> f32 {
-        (self.x1 - self.x0).max(0.0) * (self.y1 - self.y0).max(0.0)
-    }
-    fn iou(&self, o: &AxisBox) -> f32 {
-        let w = (self.x1.min(o.x1) - self.x0.max(o.x0)).max(0.0);
-        let h = (self.y1.min(o.y1) - self.y0.max(o.y0)).max(0.0);
-        let inter = w * h;
-        let union = self.area() + o.area() - inter;
-        if union <= 0.0 { 0.0 } else { inter / union }
-    }
-}
-
-/// Greedy non-maximum suppression (class-agnostic: one vehicle, one box).
-pub fn nms(mut boxes: Vec<AxisBox>, iou: f32) -> Vec<AxisBox> {
-    boxes.sort_by(|a, b| b.score.total_cmp(&a.score));
-    let mut keep: Vec<AxisBox> = Vec::new();
-    for b in boxes {
-        if keep.iter().all(|k| k.iou(&b) <= iou) {
-            keep.push(b);
-        }
-    }
-    keep
-}
-
-/// The mapping from a model input back to the frame: `frame = (model - pad) / scale + origin`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Letterbox {
-    pub scale: f64,
-    pub pad_x: f64,
-    pub pad_y: f64,
-}
-
-impl Letterbox {
-    /// Fits a `w` x `h` image into `in_w` x `in_h`, keeping its aspect, centred.
-    pub fn fit(w: u32, h: u32, in_w: u32, in_h: u32) -> Letterbox {
-        let scale = (in_w as f64 / w as f64).min(in_h as f64 / h as f64);
-        Letterbox {
-            scale,
-            pad_x: ((in_w as f64 - w as f64 * scale) / 2.0).floor(),
-            pad_y: ((in_h as f64 - h as f64 * scale) / 2.0).floor(),
-        }
-    }
-}
-
-/// The tiles (x, y, w, h) covering a `w` x `h` frame with `tile`-sized windows
-/// overlapping by `overlap` of a tile; the last row and column are moved in to end at
-/// the border.
-pub fn tiles(w: u32, h: u32, tile_w: u32, tile_h: u32, overlap: f64) -> Vec<Rect> {
-    let starts = |len: u32, t: u32| -> Vec<u32> {
-        if len <= t {
-            return vec![0];
-        }
-        let stride = ((t as f64 * (1.0 - overlap)).round() as u32).max(1);
-        let mut v: Vec<u32> = (0..)
-            .map(|i| i * stride)
-            .take_while(|&s| s + t < len)
-            .collect();
-        v.push(len - t);
-        v.dedup();
-        v
-    };
-    let (xs, ys) = (starts(w, tile_w), starts(h, tile_h));
-    let mut out = Vec::new();
-    for &y in &ys {
-        for &x in &xs {
-            out.push(Rect::new(
-                x as i32,
-                y as i32,
-                tile_w.min(w) as i32,
-                tile_h.min(h) as i32,
-            ));
-        }
-    }
-    out
 }
 
 /// A loaded ONNX detector.
@@ -574,10 +430,6 @@ const TILE_EDGE_MARGIN_PX: f32 = 2.0;
 /// The grey of the letterbox's padding, levels (what Ultralytics pads with in training).
 const LETTERBOX_GREY_LEVELS: f64 = 114.0;
 
-/// The rows of a YOLOv8 output that hold the box (cx, cy, w, h); the class scores
-/// follow.
-const YOLOV8_BOX_ROWS: usize = 4;
-
 /// One window of the frame the model runs on: its size, where it lies in the frame, and
 /// how it is letterboxed into the model's input.
 struct Window {
@@ -588,170 +440,6 @@ struct Window {
     /// The window's top-left corner in the frame, px.
     ox: i32,
     oy: i32,
-}
-
-/// A box as the model gives it, in model-input pixels, before the score threshold, the
-/// class map and the letterbox are applied.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct RawBox {
-    x0: f32,
-    y0: f32,
-    x1: f32,
-    y1: f32,
-    score: f32,
-    /// The model's class id, as a float (some layouts give them so); rounded to look it
-    /// up.
-    class_id: f32,
-}
-
-/// An output tensor's shape and its values as floats.
-struct OutputTensor {
-    shape: Vec<i64>,
-    data: Vec<f32>,
-}
-
-/// The outputs of one run of the model, with what their errors name.
-struct Outputs<'a, 'r> {
-    outputs: &'a SessionOutputs<'r>,
-    path: &'a Path,
-    layout: Layout,
-}
-
-impl Outputs<'_, '_> {
-    fn mismatch(&self, message: String) -> OnnxError {
-        OnnxError::Mismatch {
-            path: self.path.to_path_buf(),
-            layout: self.layout,
-            message,
-        }
-    }
-
-    /// The output `name` (or, unnamed, the one at `index`) as floats, whether the model
-    /// wrote floats or integers.
-    fn f32s(&self, name: Option<&str>, index: usize) -> Result<OutputTensor, OnnxError> {
-        let outputs = self.outputs;
-        let v = match name {
-            Some(n) => outputs.get(n),
-            None => (index < outputs.len()).then(|| &outputs[index]),
-        }
-        .ok_or_else(|| self.mismatch(format!("no output {}", name.unwrap_or("0"))))?;
-        if let Ok((s, d)) = v.try_extract_tensor::<f32>() {
-            return Ok(OutputTensor {
-                shape: s.to_vec(),
-                data: d.to_vec(),
-            });
-        }
-        if let Ok((s, d)) = v.try_extract_tensor::<i64>() {
-            return Ok(OutputTensor {
-                shape: s.to_vec(),
-                data: d.iter().map(|&x| x as f32).collect(),
-            });
-        }
-        if let Ok((s, d)) = v.try_extract_tensor::<i32>() {
-            return Ok(OutputTensor {
-                shape: s.to_vec(),
-                data: d.iter().map(|&x| x as f32).collect(),
-            });
-        }
-        Err(self.mismatch(format!(
-            "output {} is neither float nor integer",
-            name.unwrap_or("0")
-        )))
-    }
-
-    /// `yolov8`: one output `[1, 4 + nc, N]`, each column a box (cx, cy, w, h) and its
-    /// class scores; a box's class is its best-scored one.
-    fn yolov8(&self) -> Result<Vec<RawBox>, OnnxError> {
-        let OutputTensor { shape: s, data: d } = self.f32s(None, 0)?;
-        if s.len() != 3 || s[1] <= YOLOV8_BOX_ROWS as i64 {
-            return Err(self.mismatch(format!("output shape {s:?}, expected [1, 4+nc, N]")));
-        }
-        let (c, n) = (s[1] as usize, s[2] as usize);
-        let mut raw = Vec::with_capacity(n);
-        for i in 0..n {
-            let at = |r: usize| d[r * n + i];
-            let (mut best, mut id) = (f32::MIN, 0usize);
-            for k in YOLOV8_BOX_ROWS..c {
-                if at(k) > best {
-                    best = at(k);
-                    id = k - YOLOV8_BOX_ROWS;
-                }
-            }
-            let (cx, cy, bw, bh) = (at(0), at(1), at(2), at(3));
-            raw.push(RawBox {
-                x0: cx - bw / 2.0,
-                y0: cy - bh / 2.0,
-                x1: cx + bw / 2.0,
-                y1: cy + bh / 2.0,
-                score: best,
-                class_id: id as f32,
-            });
-        }
-        Ok(raw)
-    }
-
-    /// `nms-free`: one output `[1, N, 6]`, rows (x1, y1, x2, y2, score, class).
-    fn nms_free(&self) -> Result<Vec<RawBox>, OnnxError> {
-        let OutputTensor { shape: s, data: d } = self.f32s(None, 0)?;
-        if s.len() != 3 || s[2] != 6 {
-            return Err(self.mismatch(format!("output shape {s:?}, expected [1, N, 6]")));
-        }
-        Ok(d.chunks_exact(6)
-            .map(|r| RawBox {
-                x0: r[0],
-                y0: r[1],
-                x1: r[2],
-                y1: r[3],
-                score: r[4],
-                class_id: r[5],
-            })
-            .collect())
-    }
-
-    /// `retinanet`: outputs `boxes [N, 4]` (x1, y1, x2, y2), `scores [N]`, `labels [N]`.
-    fn retinanet(&self) -> Result<Vec<RawBox>, OnnxError> {
-        let OutputTensor { shape: sb, data: b } = self.f32s(Some("boxes"), 0)?;
-        let sc = self.f32s(Some("scores"), 1)?.data;
-        let labels = self.f32s(Some("labels"), 2)?.data;
-        if sb.last() != Some(&4) || b.len() / 4 != sc.len() || sc.len() != labels.len() {
-            return Err(self.mismatch(format!("boxes {sb:?} do not match scores/labels")));
-        }
-        Ok(b.chunks_exact(4)
-            .enumerate()
-            .map(|(i, r)| RawBox {
-                x0: r[0],
-                y0: r[1],
-                x1: r[2],
-                y1: r[3],
-                score: sc[i],
-                class_id: labels[i],
-            })
-            .collect())
-    }
-
-    /// `mmdeploy`: outputs `dets [1, N, 5]` (x1, y1, x2, y2, score) and `labels [1, N]`.
-    fn mmdeploy(&self) -> Result<Vec<RawBox>, OnnxError> {
-        let OutputTensor {
-            shape: sd,
-            data: dets,
-        } = self.f32s(Some("dets"), 0)?;
-        let labels = self.f32s(Some("labels"), 1)?.data;
-        if sd.last() != Some(&5) || dets.len() / 5 != labels.len() {
-            return Err(self.mismatch(format!("dets {sd:?} do not match labels")));
-        }
-        Ok(dets
-            .chunks_exact(5)
-            .enumerate()
-            .map(|(i, r)| RawBox {
-                x0: r[0],
-                y0: r[1],
-                x1: r[2],
-                y1: r[3],
-                score: r[4],
-                class_id: labels[i],
-            })
-            .collect())
-    }
 }
 
 #[cfg(test)]
@@ -782,58 +470,5 @@ mod tests {
             detect_layout(&named(&[("dets", &[1, -1, 5]), ("labels", &[1, -1])])),
             Some(Layout::Mmdeploy)
         );
-    }
-
-    #[test]
-    fn letterbox_keeps_the_aspect() {
-        let lb = Letterbox::fit(1920, 1080, 640, 640);
-        assert!((lb.scale - 1.0 / 3.0).abs() < 1e-12);
-        assert_eq!((lb.pad_x, lb.pad_y), (0.0, 140.0));
-    }
-
-    #[test]
-    fn tiles_cover_the_frame_with_overlap() {
-        let t = tiles(3840, 2160, 640, 640, 0.25);
-        let (mut cover_x, mut cover_y) = (0, 0);
-        for r in &t {
-            assert!(r.x >= 0 && r.y >= 0 && r.x + r.width <= 3840 && r.y + r.height <= 2160);
-            cover_x = cover_x.max(r.x + r.width);
-            cover_y = cover_y.max(r.y + r.height);
-        }
-        assert_eq!((cover_x, cover_y), (3840, 2160));
-        assert_eq!(tiles(500, 400, 640, 640, 0.25).len(), 1);
-        let xs: Vec<i32> = tiles(640, 256, 256, 256, 0.25)
-            .iter()
-            .map(|r| r.x)
-            .collect();
-        assert_eq!(xs, vec![0, 192, 384]);
-    }
-
-    #[test]
-    fn nms_keeps_the_best_of_overlapping_boxes() {
-        let b = |x0: f32, s: f32| AxisBox {
-            x0,
-            y0: 0.0,
-            x1: x0 + 10.0,
-            y1: 10.0,
-            score: s,
-            class: VehicleClass::Car,
-        };
-        let kept = nms(vec![b(0.0, 0.5), b(1.0, 0.9), b(30.0, 0.4)], 0.5);
-        assert_eq!(kept.len(), 2);
-        assert_eq!(kept[0].score, 0.9);
-    }
-
-    #[test]
-    fn class_maps_parse() {
-        assert_eq!(
-            ClassMap::parse("coco80").unwrap().get(7),
-            Some(VehicleClass::Truck)
-        );
-        let m = ClassMap::parse("0=car, 4=bus").unwrap();
-        assert_eq!(m.get(4), Some(VehicleClass::Bus));
-        assert_eq!(m.get(1), None);
-        assert!(ClassMap::parse("0=tractor").is_err());
-        assert!(ClassMap::parse("car").is_err());
     }
 }
