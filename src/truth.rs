@@ -64,6 +64,16 @@ pub struct Meta {
     pub signal: serde_json::Value,
 }
 
+impl Meta {
+    /// The recording's world frame: its scale, origin at its intersection's centre.
+    pub fn world(&self) -> WorldFromRef {
+        WorldFromRef {
+            m_per_px: self.m_per_px,
+            center_ref_px: Vec2::new(self.center_ref_px[0], self.center_ref_px[1]),
+        }
+    }
+}
+
 /// One row of gt/homographies.csv: `p_frame ~ H · p_ref`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HomographyRow {

@@ -7,7 +7,7 @@ use opencv::prelude::*;
 use opencv::{calib3d, features2d, imgcodecs, imgproc, videoio};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-use urbanflow::geometry::{Homography, Vec2, WorldFromRef};
+use urbanflow::geometry::{Homography, Vec2};
 use urbanflow::truth::{Truth, TruthPaths};
 use urbanflow_ingest::synth::{Codec, Scenario, SynthConfig, synthesize};
 
@@ -170,10 +170,7 @@ fn vehicles_are_drawn_where_the_truth_says() {
         );
 
         // Away from every vehicle the frame is the background (noise and compression aside).
-        let world = WorldFromRef {
-            m_per_px: truth.meta.m_per_px,
-            center_ref_px: Vec2::new(truth.meta.center_ref_px[0], truth.meta.center_ref_px[1]),
-        };
+        let world = truth.meta.world();
         let all: Vec<Vec2> = truth
             .tracks
             .iter()

@@ -102,11 +102,7 @@ pub fn score_detections(
     scored_frames: &std::collections::HashSet<u32>,
     detector: &str,
 ) -> DetectReport {
-    let m = &truth.meta;
-    let world = WorldFromRef {
-        m_per_px: m.m_per_px,
-        center_ref_px: Vec2::new(m.center_ref_px[0], m.center_ref_px[1]),
-    };
+    let world = truth.meta.world();
     let mut by_frame: BTreeMap<u32, (Vec<&TrackRow>, Vec<&Detection>)> = BTreeMap::new();
     for r in &truth.tracks {
         by_frame.entry(r.frame).or_default().0.push(r);

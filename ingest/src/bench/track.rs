@@ -8,7 +8,7 @@ use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
 use urbanflow::detection::Detection;
-use urbanflow::geometry::{Vec2, WorldFromRef};
+use urbanflow::geometry::WorldFromRef;
 use urbanflow::tracking::mot::{
     Matches, MotReport, evaluate_with_matches, write_motchallenge, write_truth_motchallenge,
 };
@@ -47,10 +47,7 @@ pub struct TrackBenchReport {
 
 /// The world frame of a truth folder.
 pub fn world_of(truth: &Truth) -> WorldFromRef {
-    WorldFromRef {
-        m_per_px: truth.meta.m_per_px,
-        center_ref_px: Vec2::new(truth.meta.center_ref_px[0], truth.meta.center_ref_px[1]),
-    }
+    truth.meta.world()
 }
 
 /// The detections `source` gives for a truth folder: (mode name, detections, seconds

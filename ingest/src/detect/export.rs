@@ -15,7 +15,7 @@ use opencv::imgcodecs;
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::Path;
-use urbanflow::geometry::{Vec2, WorldFromRef};
+use urbanflow::geometry::Vec2;
 use urbanflow::truth::{TrackRow, Truth, TruthPaths};
 use urbanflow::types::VehicleClass;
 
@@ -61,10 +61,7 @@ pub fn yolo_line(class_id: usize, corners: &[Vec2], w: f64, h: f64) -> Option<St
 pub fn export_from_truth(truth_dir: &Path, out: &Path, every: u32) -> Result<ExportSummary> {
     let truth = Truth::read(truth_dir)?;
     let m = &truth.meta;
-    let world = WorldFromRef {
-        m_per_px: m.m_per_px,
-        center_ref_px: Vec2::new(m.center_ref_px[0], m.center_ref_px[1]),
-    };
+    let world = m.world();
     let mut rows: BTreeMap<u32, Vec<&TrackRow>> = BTreeMap::new();
     for r in truth.tracks.iter().filter(|r| r.visible == 1) {
         rows.entry(r.frame).or_default().push(r);
